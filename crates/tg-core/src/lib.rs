@@ -1,0 +1,14 @@
+//! tgrasp core: the geometry and physics every number of the dataset depends on.
+//!
+//! Pure computation: no threads, no globals, no printing. Units are SI (metres,
+//! kilograms, seconds, radians) everywhere; frames and conventions are stated on
+//! each item. See `DESIGN.md` of the project for the overall picture.
+
+pub mod curvature;
+pub mod mass;
+pub mod mesh;
+pub mod objects;
+pub mod sample;
+pub mod stream;
+
+pub use mesh::{Mesh, MeshError, TriMesh};

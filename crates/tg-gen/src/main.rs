@@ -1,0 +1,2 @@
+//! `tg-gen`: the tgrasp command line.
+fn main() {}
