@@ -1,1 +1,960 @@
-//! Placeholder (being written).
+//! Use-location geometry U_g: how much the surface around a use point looks like an edge.
+//!
+//! Thesis 4.3.1 and 5.3.3.1 ("use local geometry"): take the vertices of every
+//! triangle that shares at least one vertex with the triangle of the use point, fit a
+//! quadratic surface to them in the frame of the surface normal, read the two
+//! principal curvatures as the eigenvalues λ1 ≥ λ2 of the surface's Hessian, and
+//! score the point with U_g = (λ1 − λ2)² (1/m²). A sphere or a plane scores 0, a
+//! cylinder of radius R scores 1/R², a sharp edge scores far more.
+//!
+//! **The fit.** In a frame with origin at the use point, z along the given normal
+//! and any orthonormal x, y in the tangent plane, the vertices are fitted in the
+//! least-squares sense by
+//! `z = (a x² + 2 b x y + c y²) / 2 + d x + e y + f`.
+//! Its Hessian is `[[a, b], [b, c]]`; when the surface is tangent to the plane at
+//! the origin (d = e = f = 0) the Hessian's eigenvalues are exactly the principal
+//! curvatures there. The linear and constant terms are kept because the given
+//! normal (typically the flat triangle's) is only approximately the normal of the
+//! smooth surface through the vertices, and the use point lies on a chord, not on
+//! that surface: without them a tilted patch would bias the quadratic terms (a
+//! plane seen from a 10° tilted frame would get a spurious curvature). Where the
+//! fitted gradient (d, e) is not zero the exact curvature of the graph differs from
+//! the Hessian's eigenvalues by a factor 1 + O(d² + e²); we follow the thesis and
+//! report the Hessian's eigenvalues. Only when the neighbourhood cannot determine
+//! all six coefficients (fewer than six vertices, or vertices in a degenerate
+//! position) does the fit drop d, e, f and fit a quadric tangent to the plane at
+//! the use point ([`Fit::TangentQuadric`]).
+//!
+//! **Sign.** The curvatures are the Hessian's eigenvalues of the height measured
+//! along the given normal: with an outward normal a convex surface bends away from
+//! it and gets negative values (a sphere of radius R: k1 = k2 = −1/R; a cylinder:
+//! k1 = 0, k2 = −1/R), a concave one positive values. U_g does not depend on the
+//! sign (nor on which way the normal points).
+//!
+//! **Resolution.** The neighbourhood reaches about two mesh spacings h from the use
+//! triangle, so a geometrically sharp edge reads like a cylinder of radius of a
+//! few h (U_g of order 1/h²): U_g ranks edges by sharpness at the mesh's
+//! resolution, it does not measure a true edge radius below it.
+
+use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3, Vector6};
+
+use crate::TriMesh;
+
+/// How many neighbourhood vertex slots a call keeps on the stack before it allocates.
+const STACK_SLOTS: usize = 192;
+
+/// The smallest accepted ratio of a Cholesky pivot to its diagonal entry.
+///
+/// The ratio is 1 − R² of one basis column regressed on the previous ones: it does
+/// not change with the scale of a column, so one threshold tells "rank-deficient"
+/// from "small" at any mesh size, far above the ~1e-15 of round-off.
+const PIVOT_RATIO_MIN: f64 = 1e-9;
+
+/// Why the local geometry at a use point could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CurvatureError {
+    /// The triangle index is not a triangle of the mesh.
+    #[error("triangle {triangle} is out of range (the mesh has {count} triangles)")]
+    TriangleOutOfRange {
+        /// The index given.
+        triangle: usize,
+        /// How many triangles the mesh has.
+        count: usize,
+    },
+    /// The use point or the normal has a NaN or infinite coordinate.
+    #[error("non-finite {what}: the use point and normal must be finite")]
+    NonFiniteInput {
+        /// Which input (`"point"` or `"normal"`).
+        what: &'static str,
+    },
+    /// The normal has zero length, so it gives no direction.
+    #[error("the normal has zero length")]
+    ZeroNormal,
+    /// The adjacency was built from a mesh of another size.
+    #[error(
+        "vertex-triangle adjacency was built for {adj_vertices} vertices and {adj_triangles} \
+         triangles, but the mesh has {mesh_vertices} and {mesh_triangles}"
+    )]
+    AdjacencyMismatch {
+        /// Vertices the adjacency was built for.
+        adj_vertices: usize,
+        /// Triangles the adjacency was built for.
+        adj_triangles: usize,
+        /// Vertices of the mesh given.
+        mesh_vertices: usize,
+        /// Triangles of the mesh given.
+        mesh_triangles: usize,
+    },
+    /// A triangle of the neighbourhood names a missing vertex or a non-finite position.
+    #[error("triangle {triangle} has an invalid vertex {vertex} (out of range or non-finite)")]
+    InvalidVertex {
+        /// The triangle holding the reference.
+        triangle: usize,
+        /// The vertex index.
+        vertex: usize,
+    },
+    /// The neighbourhood's vertices cannot determine even a tangent quadric.
+    #[error(
+        "cannot fit a quadric: {neighbours} neighbourhood vertices in degenerate position \
+         (at least 3 not collinear in the tangent plane are needed)"
+    )]
+    Degenerate {
+        /// The distinct vertices found.
+        neighbours: usize,
+    },
+    /// The fit gave a non-finite value (coordinates too large to square).
+    #[error("the quadric fit overflowed (coordinates too large)")]
+    NonFiniteResult,
+}
+
+/// Which quadric the fit used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fit {
+    /// The full quadric with linear and constant terms (six coefficients).
+    Full,
+    /// The fallback quadric through the use point, tangent to the plane of the normal.
+    TangentQuadric,
+}
+
+/// The local shape of the surface around a use point (thesis 5.3.3.1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalGeometry {
+    /// The larger principal curvature (1/m): the larger Hessian eigenvalue of the height along the normal.
+    pub k1: f64,
+    /// The smaller principal curvature (1/m); convex surfaces are negative with an outward normal.
+    pub k2: f64,
+    /// U_g = (k1 − k2)² in 1/m² (thesis 5.3.3.1, (λ1 − λ2)²).
+    pub u_g: f64,
+    /// How many distinct vertices the fit used.
+    pub neighbours: usize,
+    /// Root-mean-square distance along the normal of the vertices from the fitted quadric (m).
+    pub residual_m: f64,
+    /// Which quadric was fitted.
+    pub fit: Fit,
+}
+
+/// For every vertex of a mesh, the triangles that use it (CSR layout).
+///
+/// Build it once per mesh with [`VertexTriangles::new`]; it is read-only afterwards.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct VertexTriangles {
+    /// `triangles[offsets[v]..offsets[v + 1]]` are the triangles of vertex `v`.
+    offsets: Vec<usize>,
+    /// The triangle indices of all vertices, concatenated.
+    triangles: Vec<u32>,
+    /// The mesh's triangle count, to catch an adjacency used with another mesh.
+    triangle_count: usize,
+}
+
+impl VertexTriangles {
+    /// Builds the adjacency of `mesh` in O(vertices + triangles).
+    ///
+    /// References to vertices that do not exist are skipped (the fit reports them),
+    /// as are triangles whose index does not fit in `u32` (beyond any real mesh).
+    pub fn new(mesh: &TriMesh) -> Self {
+        let n = mesh.vertices.len();
+        let mut offsets = vec![0usize; n + 1];
+        let indexed = || {
+            mesh.triangles
+                .iter()
+                .enumerate()
+                .filter_map(|(t, tri)| u32::try_from(t).ok().map(|t| (t, tri)))
+        };
+        for (_, tri) in indexed() {
+            for &v in tri {
+                // Counts go one slot up so the prefix sum below gives start offsets.
+                if let Some(c) = offsets.get_mut(v as usize + 1) {
+                    *c += 1;
+                }
+            }
+        }
+        for i in 1..offsets.len() {
+            offsets[i] += offsets[i - 1];
+        }
+        let total = offsets.last().copied().unwrap_or(0);
+        let mut triangles = vec![0u32; total];
+        let mut cursor = offsets.clone();
+        for (t, tri) in indexed() {
+            for &v in tri {
+                if let Some(slot) = cursor.get_mut(v as usize)
+                    && let Some(dst) = triangles.get_mut(*slot)
+                {
+                    *dst = t;
+                    *slot += 1;
+                }
+            }
+        }
+        Self {
+            offsets,
+            triangles,
+            triangle_count: mesh.triangles.len(),
+        }
+    }
+
+    /// The triangles that use vertex `v` (empty for a vertex that does not exist).
+    pub fn triangles_of(&self, v: usize) -> &[u32] {
+        match (self.offsets.get(v), self.offsets.get(v + 1)) {
+            (Some(&start), Some(&end)) => self.triangles.get(start..end).unwrap_or(&[]),
+            _ => &[],
+        }
+    }
+
+    /// The number of vertices the adjacency covers.
+    pub fn vertex_count(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// The number of triangles of the mesh it was built from.
+    pub fn triangle_count(&self) -> usize {
+        self.triangle_count
+    }
+}
+
+/// The local geometry (principal curvatures and U_g) of `mesh` at a use point.
+///
+/// `triangle` is the triangle the use point `point` lies on (metres, object frame),
+/// `normal` the outward surface normal there (any non-zero length; typically the
+/// triangle's `area_normal`). `adj` must be built from this mesh. The neighbourhood
+/// is every vertex of every triangle sharing a vertex with `triangle` (thesis
+/// 5.3.3.1). No heap allocation unless the three corners together have more than
+/// 64 incident triangles.
+pub fn local_geometry(
+    mesh: &TriMesh,
+    adj: &VertexTriangles,
+    triangle: usize,
+    point: &Point3<f64>,
+    normal: &Vector3<f64>,
+) -> Result<LocalGeometry, CurvatureError> {
+    if adj.vertex_count() != mesh.vertices.len() || adj.triangle_count() != mesh.triangles.len() {
+        return Err(CurvatureError::AdjacencyMismatch {
+            adj_vertices: adj.vertex_count(),
+            adj_triangles: adj.triangle_count(),
+            mesh_vertices: mesh.vertices.len(),
+            mesh_triangles: mesh.triangles.len(),
+        });
+    }
+    let corners = *mesh
+        .triangles
+        .get(triangle)
+        .ok_or(CurvatureError::TriangleOutOfRange {
+            triangle,
+            count: mesh.triangles.len(),
+        })?;
+    if !point.coords.iter().all(|x| x.is_finite()) {
+        return Err(CurvatureError::NonFiniteInput { what: "point" });
+    }
+    if !normal.iter().all(|x| x.is_finite()) {
+        return Err(CurvatureError::NonFiniteInput { what: "normal" });
+    }
+    // Dividing by the largest component first keeps the norm from overflowing.
+    let largest = normal.amax();
+    if largest == 0.0 {
+        return Err(CurvatureError::ZeroNormal);
+    }
+    let frame = Frame::new(point, &(normal / largest).normalize());
+
+    for &v in &corners {
+        if v as usize >= mesh.vertices.len() {
+            return Err(CurvatureError::InvalidVertex {
+                triangle,
+                vertex: v as usize,
+            });
+        }
+    }
+    let slots: usize = 3 * corners
+        .iter()
+        .map(|&c| adj.triangles_of(c as usize).len())
+        .sum::<usize>();
+    let mut stack = [0u32; STACK_SLOTS];
+    let mut heap = Vec::new();
+    let buffer: &mut [u32] = if slots <= STACK_SLOTS {
+        stack.get_mut(..slots).unwrap_or(&mut [])
+    } else {
+        heap.resize(slots, 0);
+        &mut heap
+    };
+    let mut filled = 0;
+    for &c in &corners {
+        for &t in adj.triangles_of(c as usize) {
+            let t = t as usize;
+            let tri = mesh
+                .triangles
+                .get(t)
+                .ok_or(CurvatureError::TriangleOutOfRange {
+                    triangle: t,
+                    count: mesh.triangles.len(),
+                })?;
+            for &v in tri {
+                let valid = mesh
+                    .vertices
+                    .get(v as usize)
+                    .is_some_and(|p| p.coords.iter().all(|x| x.is_finite()));
+                if !valid {
+                    return Err(CurvatureError::InvalidVertex {
+                        triangle: t,
+                        vertex: v as usize,
+                    });
+                }
+                if let Some(slot) = buffer.get_mut(filled) {
+                    *slot = v;
+                    filled += 1;
+                }
+            }
+        }
+    }
+    let candidates = buffer.get_mut(..filled).unwrap_or(&mut []);
+    candidates.sort_unstable();
+    let mut distinct = 0;
+    for i in 0..candidates.len() {
+        if distinct == 0 || candidates[i] != candidates[distinct - 1] {
+            candidates[distinct] = candidates[i];
+            distinct += 1;
+        }
+    }
+    let vertices = candidates.get(..distinct).unwrap_or(&[]);
+
+    // Local coordinates are divided by the neighbourhood's radius so that the normal
+    // equations hold numbers of order one at any mesh scale.
+    let radius = vertices
+        .iter()
+        .filter_map(|&v| mesh.vertices.get(v as usize))
+        .fold(0.0f64, |r, p| r.max((p - point).amax()));
+    if !radius.is_finite() {
+        return Err(CurvatureError::NonFiniteResult);
+    }
+    if radius == 0.0 {
+        return Err(CurvatureError::Degenerate {
+            neighbours: vertices.len(),
+        });
+    }
+    let scale = 1.0 / radius;
+
+    let mut normal_matrix = Matrix6::<f64>::zeros();
+    let mut rhs = Vector6::<f64>::zeros();
+    for &v in vertices {
+        let (phi, w) = frame.basis(mesh, v, scale);
+        normal_matrix += phi * phi.transpose();
+        rhs += phi * w;
+    }
+
+    let (fit, coefficients) = match solve_spd(&normal_matrix, &rhs).filter(|_| vertices.len() >= 6)
+    {
+        Some(beta) => (Fit::Full, beta),
+        None => {
+            let block: Matrix3<f64> = normal_matrix.fixed_view::<3, 3>(0, 0).into_owned();
+            let top: Vector3<f64> = rhs.fixed_rows::<3>(0).into_owned();
+            let beta = solve_spd(&block, &top)
+                .filter(|_| vertices.len() >= 3)
+                .ok_or(CurvatureError::Degenerate {
+                    neighbours: vertices.len(),
+                })?;
+            let mut full = Vector6::zeros();
+            full.fixed_rows_mut::<3>(0).copy_from(&beta);
+            (Fit::TangentQuadric, full)
+        }
+    };
+
+    let mut squared = 0.0;
+    for &v in vertices {
+        let (phi, w) = frame.basis(mesh, v, scale);
+        squared += (w - phi.dot(&coefficients)).powi(2);
+    }
+    let residual_m = (squared / vertices.len() as f64).sqrt() * radius;
+
+    // Back to metres: w = z/r, u = x/r, so z = (A/r) x²/2 + ...; the Hessian is [[a, b], [b, c]].
+    let a = coefficients[0] * scale;
+    let b = coefficients[1] * scale;
+    let c = coefficients[2] * scale;
+    let mean = 0.5 * (a + c);
+    let half_gap = (0.5 * (a - c)).hypot(b);
+    let geometry = LocalGeometry {
+        k1: mean + half_gap,
+        k2: mean - half_gap,
+        // thesis 5.3.3.1: U_g = (λ1 − λ2)², with λ1 − λ2 = 2·half_gap.
+        u_g: 4.0 * half_gap * half_gap,
+        neighbours: vertices.len(),
+        residual_m,
+        fit,
+    };
+    if [geometry.k1, geometry.k2, geometry.u_g, geometry.residual_m]
+        .iter()
+        .all(|x| x.is_finite())
+    {
+        Ok(geometry)
+    } else {
+        Err(CurvatureError::NonFiniteResult)
+    }
+}
+
+/// A right-handed orthonormal frame at the use point with z along the normal.
+struct Frame {
+    origin: Point3<f64>,
+    ex: Vector3<f64>,
+    ey: Vector3<f64>,
+    ez: Vector3<f64>,
+}
+
+impl Frame {
+    /// The frame at `origin` with z along the unit vector `ez` and an arbitrary tangent x.
+    fn new(origin: &Point3<f64>, ez: &Vector3<f64>) -> Self {
+        // The world axis least aligned with the normal keeps the cross product well conditioned.
+        let helper = if ez.x.abs() < 0.6 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let ex = helper.cross(ez).normalize();
+        let ey = ez.cross(&ex);
+        Self {
+            origin: *origin,
+            ex,
+            ey,
+            ez: *ez,
+        }
+    }
+
+    /// The fit's basis `[u²/2, u v, v²/2, u, v, 1]` and height `w` of vertex `v`, in units of `1/scale`.
+    ///
+    /// The vertex was checked to exist and be finite before.
+    fn basis(&self, mesh: &TriMesh, v: u32, scale: f64) -> (Vector6<f64>, f64) {
+        let p = mesh
+            .vertices
+            .get(v as usize)
+            .map_or(Vector3::zeros(), |p| (p - self.origin) * scale);
+        let (u, w_v, w) = (p.dot(&self.ex), p.dot(&self.ey), p.dot(&self.ez));
+        (
+            Vector6::new(0.5 * u * u, u * w_v, 0.5 * w_v * w_v, u, w_v, 1.0),
+            w,
+        )
+    }
+}
+
+/// Solves the symmetric positive-definite system `a x = b`, or `None` when `a` is (nearly) singular.
+fn solve_spd<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+) -> Option<SVector<f64, N>> {
+    let cholesky = a.cholesky()?;
+    let l = cholesky.l_dirty();
+    let well_posed = (0..N).all(|j| {
+        let pivot = l[(j, j)] * l[(j, j)];
+        a[(j, j)] > 0.0 && pivot > PIVOT_RATIO_MIN * a[(j, j)]
+    });
+    well_posed.then(|| cholesky.solve(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::collections::HashMap;
+
+    /// A small deterministic generator, so "random" test points are reproducible.
+    struct SplitMix(u64);
+
+    impl SplitMix {
+        fn next_f64(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        }
+
+        fn below(&mut self, n: usize) -> usize {
+            ((self.next_f64() * n as f64) as usize).min(n - 1)
+        }
+    }
+
+    /// A uniformly random point of triangle `t` (square-root barycentric map).
+    fn point_on(mesh: &TriMesh, t: usize, rng: &mut SplitMix) -> Point3<f64> {
+        let [a, b, c] = mesh.corners(t);
+        let s = rng.next_f64().sqrt();
+        let r = rng.next_f64();
+        Point3::from(a.coords * (1.0 - s) + b.coords * (s * (1.0 - r)) + c.coords * (s * r))
+    }
+
+    /// Flips every triangle whose normal points towards `centre` (right for convex solids).
+    fn orient_outward(mut mesh: TriMesh, centre: impl Fn(&Point3<f64>) -> Point3<f64>) -> TriMesh {
+        for t in 0..mesh.triangles.len() {
+            let [a, b, c] = mesh.corners(t);
+            let centroid = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+            if mesh.area_normal(t).dot(&(centroid - centre(&centroid))) < 0.0 {
+                mesh.triangles[t].swap(1, 2);
+            }
+        }
+        mesh
+    }
+
+    /// An icosphere of radius `r`: an icosahedron subdivided `levels` times, vertices on the sphere.
+    fn icosphere(r: f64, levels: usize) -> TriMesh {
+        let phi = 0.5 * (1.0 + 5f64.sqrt());
+        let mut vertices = Vec::new();
+        for &s1 in &[-1.0, 1.0] {
+            for &s2 in &[-1.0, 1.0] {
+                vertices.push(Point3::new(s1, s2 * phi, 0.0));
+                vertices.push(Point3::new(0.0, s1, s2 * phi));
+                vertices.push(Point3::new(s2 * phi, 0.0, s1));
+            }
+        }
+        // The faces are the triples of mutually adjacent vertices (edge length 2).
+        let adjacent = |i: usize, j: usize| ((vertices[i] - vertices[j]).norm() - 2.0).abs() < 1e-9;
+        let mut triangles = Vec::new();
+        for i in 0..12 {
+            for j in i + 1..12 {
+                for k in j + 1..12 {
+                    if adjacent(i, j) && adjacent(j, k) && adjacent(i, k) {
+                        triangles.push([i as u32, j as u32, k as u32]);
+                    }
+                }
+            }
+        }
+        assert_eq!(triangles.len(), 20);
+        for _ in 0..levels {
+            let mut midpoints: HashMap<(u32, u32), u32> = HashMap::new();
+            let mut midpoint = |a: u32, b: u32, vertices: &mut Vec<Point3<f64>>| {
+                *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let m = nalgebra::center(&vertices[a as usize], &vertices[b as usize]);
+                    vertices.push(m);
+                    (vertices.len() - 1) as u32
+                })
+            };
+            let mut next = Vec::with_capacity(triangles.len() * 4);
+            for &[a, b, c] in &triangles {
+                let ab = midpoint(a, b, &mut vertices);
+                let bc = midpoint(b, c, &mut vertices);
+                let ca = midpoint(c, a, &mut vertices);
+                next.extend_from_slice(&[[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+            }
+            triangles = next;
+        }
+        let vertices = vertices
+            .iter()
+            .map(|p| Point3::from(p.coords.normalize() * r))
+            .collect();
+        orient_outward(
+            TriMesh {
+                vertices,
+                triangles,
+            },
+            |_| Point3::origin(),
+        )
+    }
+
+    /// A latitude-longitude sphere of radius `r` with `rings` latitude bands and `sectors` meridians.
+    fn uv_sphere(r: f64, rings: usize, sectors: usize) -> TriMesh {
+        let mut vertices = vec![Point3::new(0.0, 0.0, r), Point3::new(0.0, 0.0, -r)];
+        for i in 1..rings {
+            let theta = std::f64::consts::PI * i as f64 / rings as f64;
+            for j in 0..sectors {
+                let phi = std::f64::consts::TAU * j as f64 / sectors as f64;
+                vertices.push(Point3::new(
+                    r * theta.sin() * phi.cos(),
+                    r * theta.sin() * phi.sin(),
+                    r * theta.cos(),
+                ));
+            }
+        }
+        let ring = |i: usize, j: usize| (2 + (i - 1) * sectors + j % sectors) as u32;
+        let mut triangles = Vec::new();
+        for j in 0..sectors {
+            triangles.push([0, ring(1, j), ring(1, j + 1)]);
+            triangles.push([1, ring(rings - 1, j + 1), ring(rings - 1, j)]);
+            for i in 1..rings - 1 {
+                triangles.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
+                triangles.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
+            }
+        }
+        orient_outward(
+            TriMesh {
+                vertices,
+                triangles,
+            },
+            |_| Point3::origin(),
+        )
+    }
+
+    /// A closed prism along x over the convex cross-section `outline` (y, z), with fan caps.
+    fn prism(outline: &[(f64, f64)], length: f64, segments: usize) -> TriMesh {
+        let m = outline.len();
+        let mut vertices = Vec::new();
+        for i in 0..=segments {
+            let x = length * i as f64 / segments as f64;
+            vertices.extend(outline.iter().map(|&(y, z)| Point3::new(x, y, z)));
+        }
+        let at = |i: usize, j: usize| (i * m + j % m) as u32;
+        let mut triangles = Vec::new();
+        for i in 0..segments {
+            for j in 0..m {
+                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        let (cy, cz) = outline
+            .iter()
+            .fold((0.0, 0.0), |(y, z), &(a, b)| (y + a, z + b));
+        let (cy, cz) = (cy / m as f64, cz / m as f64);
+        for (i, x) in [(0, 0.0), (segments, length)] {
+            vertices.push(Point3::new(x, cy, cz));
+            let centre = (vertices.len() - 1) as u32;
+            for j in 0..m {
+                triangles.push([centre, at(i, j), at(i, j + 1)]);
+            }
+        }
+        orient_outward(
+            TriMesh {
+                vertices,
+                triangles,
+            },
+            move |p| {
+                if p.x <= 1e-12 * length || p.x >= length * (1.0 - 1e-12) {
+                    // Cap triangles: push their normals out along the axis.
+                    Point3::new(length / 2.0, p.y, p.z)
+                } else {
+                    Point3::new(p.x, cy, cz)
+                }
+            },
+        )
+    }
+
+    /// A closed cylinder of radius `r` along x, `sectors` around and `segments` along.
+    fn cylinder(r: f64, length: f64, sectors: usize, segments: usize) -> TriMesh {
+        let outline: Vec<_> = (0..sectors)
+            .map(|j| {
+                let a = std::f64::consts::TAU * j as f64 / sectors as f64;
+                (r * a.cos(), r * a.sin())
+            })
+            .collect();
+        prism(&outline, length, segments)
+    }
+
+    /// A triangle outline (y, z) with every side cut into `pieces`.
+    fn subdivided_triangle(corners: [(f64, f64); 3], pieces: usize) -> Vec<(f64, f64)> {
+        let mut outline = Vec::new();
+        for k in 0..3 {
+            let (a, b) = (corners[k], corners[(k + 1) % 3]);
+            for s in 0..pieces {
+                let t = s as f64 / pieces as f64;
+                outline.push((a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)));
+            }
+        }
+        outline
+    }
+
+    /// An `n` x `n` grid of squares of side `h` in the plane z = 0, in-plane jittered by `jitter * h`.
+    fn plane(n: usize, h: f64, jitter: f64, rng: &mut SplitMix) -> TriMesh {
+        let mut vertices = Vec::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                let dx = (rng.next_f64() - 0.5) * jitter * h;
+                let dy = (rng.next_f64() - 0.5) * jitter * h;
+                vertices.push(Point3::new(i as f64 * h + dx, j as f64 * h + dy, 0.0));
+            }
+        }
+        let at = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+        let mut triangles = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        TriMesh {
+            vertices,
+            triangles,
+        }
+    }
+
+    /// The geometry at a random point of triangle `t`, with the triangle's own normal.
+    fn at_random_point(
+        mesh: &TriMesh,
+        adj: &VertexTriangles,
+        t: usize,
+        rng: &mut SplitMix,
+    ) -> LocalGeometry {
+        let p = point_on(mesh, t, rng);
+        local_geometry(mesh, adj, t, &p, &mesh.area_normal(t)).unwrap()
+    }
+
+    #[test]
+    fn adjacency_lists_every_incident_triangle_once() {
+        let mesh = icosphere(1.0, 2);
+        let adj = VertexTriangles::new(&mesh);
+        assert_eq!(adj.vertex_count(), mesh.vertices.len());
+        assert_eq!(adj.triangle_count(), mesh.triangles.len());
+        let mut total = 0;
+        for v in 0..mesh.vertices.len() {
+            let list = adj.triangles_of(v);
+            total += list.len();
+            // Icosphere valences are 5 (original vertices) or 6.
+            assert!(list.len() == 5 || list.len() == 6, "valence {}", list.len());
+            for &t in list {
+                assert!(mesh.triangles[t as usize].contains(&(v as u32)));
+            }
+        }
+        assert_eq!(total, 3 * mesh.triangles.len());
+        assert!(adj.triangles_of(mesh.vertices.len()).is_empty());
+    }
+
+    #[test]
+    fn sphere_is_umbilic_everywhere() {
+        for (r, mesh) in [(0.05, icosphere(0.05, 4)), (2.0, uv_sphere(2.0, 40, 80))] {
+            let adj = VertexTriangles::new(&mesh);
+            let mut rng = SplitMix(7);
+            for _ in 0..400 {
+                let t = rng.below(mesh.triangles.len());
+                let g = at_random_point(&mesh, &adj, t, &mut rng);
+                assert_eq!(g.fit, Fit::Full);
+                // Outward normal: the sphere bends away from it, so both are −1/R.
+                assert!((g.k1 * r + 1.0).abs() < 0.05, "k1 = {} at R = {r}", g.k1);
+                assert!((g.k2 * r + 1.0).abs() < 0.05, "k2 = {} at R = {r}", g.k2);
+                assert!(g.u_g < 0.05 / (r * r), "U_g = {} at R = {r}", g.u_g);
+            }
+        }
+    }
+
+    #[test]
+    fn pole_fans_beyond_the_stack_buffer_still_fit() {
+        // 120 triangles meet at each pole: more candidate slots than the stack holds.
+        let r = 1.0;
+        let mesh = uv_sphere(r, 60, 120);
+        let adj = VertexTriangles::new(&mesh);
+        let t = (0..mesh.triangles.len())
+            .find(|&t| mesh.triangles[t].contains(&0))
+            .unwrap();
+        assert!(3 * adj.triangles_of(0).len() > STACK_SLOTS);
+        let p = point_on(&mesh, t, &mut SplitMix(3));
+        let g = local_geometry(&mesh, &adj, t, &p, &mesh.area_normal(t)).unwrap();
+        assert!(g.neighbours > 120);
+        assert!((g.k1 * r + 1.0).abs() < 0.05 && (g.k2 * r + 1.0).abs() < 0.05);
+        assert!(g.u_g < 0.05 / (r * r), "U_g = {}", g.u_g);
+    }
+
+    #[test]
+    fn cylinder_side_scores_inverse_radius_squared() {
+        let (r, length) = (0.04, 0.3);
+        let mesh = cylinder(r, length, 64, 76);
+        let adj = VertexTriangles::new(&mesh);
+        let mut rng = SplitMix(11);
+        let mut tested = 0;
+        while tested < 300 {
+            let t = rng.below(mesh.triangles.len());
+            let [a, b, c] = mesh.corners(t);
+            let x = (a.x + b.x + c.x) / 3.0;
+            if x < 0.25 * length || x > 0.75 * length {
+                continue;
+            }
+            tested += 1;
+            let g = at_random_point(&mesh, &adj, t, &mut rng);
+            let expected = 1.0 / (r * r);
+            assert!(
+                (g.u_g - expected).abs() < 0.1 * expected,
+                "U_g = {} vs {expected}",
+                g.u_g
+            );
+            // Convex with an outward normal: flat along the axis, −1/R around it.
+            assert!(g.k1.abs() < 0.05 / r, "k1 = {}", g.k1);
+            assert!((g.k2 * r + 1.0).abs() < 0.05, "k2 = {}", g.k2);
+        }
+    }
+
+    #[test]
+    fn plane_is_flat_even_from_a_tilted_normal() {
+        let mut rng = SplitMix(5);
+        let flat = plane(20, 0.01, 0.6, &mut rng);
+        let rotation = nalgebra::Rotation3::from_euler_angles(0.3, -1.1, 2.0);
+        let mesh = TriMesh {
+            vertices: flat
+                .vertices
+                .iter()
+                .map(|p| rotation * p + Vector3::new(0.2, -0.4, 1.0))
+                .collect(),
+            triangles: flat.triangles.clone(),
+        };
+        let adj = VertexTriangles::new(&mesh);
+        let normal = rotation * Vector3::z();
+        let tilt = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 0.2);
+        for _ in 0..100 {
+            let t = rng.below(mesh.triangles.len());
+            let p = point_on(&mesh, t, &mut rng);
+            for n in [normal, -normal, rotation * (tilt * Vector3::z())] {
+                let g = local_geometry(&mesh, &adj, t, &p, &n).unwrap();
+                assert!(g.k1.abs() < 1e-8 && g.k2.abs() < 1e-8, "{g:?}");
+                assert!(g.u_g < 1e-12 && g.residual_m < 1e-12, "{g:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn sharp_wedge_edges_score_far_above_their_faces_and_a_thin_cylinder() {
+        // The thesis' neighbourhood reaches about two mesh spacings h from the use
+        // triangle, so an edge meshed at spacing h reads like a cylinder of radius
+        // of a few h: here h = 2.6 mm, and the edge beats a cylinder of 5 h = 13 mm.
+        let r = 0.013;
+        let thin = cylinder(r, 0.06, 64, 60);
+        let thin_adj = VertexTriangles::new(&thin);
+        let mut rng = SplitMix(13);
+        let t = (0..thin.triangles.len())
+            .find(|&t| (0.025..0.035).contains(&thin.corners(t)[0].x))
+            .unwrap();
+        let thin_u = at_random_point(&thin, &thin_adj, t, &mut rng).u_g;
+        assert!((thin_u * r * r - 1.0).abs() < 0.1, "thin cylinder {thin_u}");
+
+        for apex_deg in [30.0f64, 90.0] {
+            // A wedge along x with its apex edge at y = z = 0, 50 mm deep, sides cut in 20.
+            let half = (apex_deg / 2.0).to_radians();
+            let depth = 0.05;
+            let outline = subdivided_triangle(
+                [
+                    (0.0, 0.0),
+                    (depth, depth * half.tan()),
+                    (depth, -depth * half.tan()),
+                ],
+                20,
+            );
+            let mesh = prism(&outline, 0.1, 40);
+            let adj = VertexTriangles::new(&mesh);
+            let mid = |t: usize| {
+                let [a, b, c] = mesh.corners(t);
+                Point3::from((a.coords + b.coords + c.coords) / 3.0)
+            };
+            let touches_edge = |t: usize| mesh.corners(t).iter().any(|p| p.y.abs() < 1e-12);
+            let central = |t: usize| (0.03..0.07).contains(&mid(t).x);
+            let edge: Vec<f64> = (0..mesh.triangles.len())
+                .filter(|&t| touches_edge(t) && central(t) && mid(t).y < 0.01)
+                .map(|t| at_random_point(&mesh, &adj, t, &mut rng).u_g)
+                .collect();
+            // Face triangles whose neighbourhood stays on one flat side.
+            let face: Vec<f64> = (0..mesh.triangles.len())
+                .filter(|&t| central(t) && (0.015..0.035).contains(&mid(t).y))
+                .map(|t| at_random_point(&mesh, &adj, t, &mut rng).u_g)
+                .collect();
+            assert!(edge.len() >= 40 && face.len() >= 40);
+            let weakest_edge = edge.iter().copied().fold(f64::INFINITY, f64::min);
+            let strongest_face = face.iter().copied().fold(0.0, f64::max);
+            assert!(
+                strongest_face < 1e-6,
+                "{apex_deg}°: a flat face scores {strongest_face}"
+            );
+            assert!(
+                weakest_edge > thin_u,
+                "{apex_deg}°: edge {weakest_edge} vs cylinder {thin_u}"
+            );
+        }
+    }
+
+    #[test]
+    fn too_few_vertices_fall_back_or_fail() {
+        // A lone triangle: three vertices pin a tangent quadric (flat here), not six terms.
+        let single = TriMesh {
+            vertices: vec![
+                Point3::new(0.0, 0.0, 0.0),
+                Point3::new(1.0, 0.0, 0.0),
+                Point3::new(0.0, 1.0, 0.0),
+            ],
+            triangles: vec![[0, 1, 2]],
+        };
+        let adj = VertexTriangles::new(&single);
+        let p = Point3::new(0.2, 0.2, 0.0);
+        let g = local_geometry(&single, &adj, 0, &p, &Vector3::z()).unwrap();
+        assert_eq!(g.fit, Fit::TangentQuadric);
+        assert_eq!(g.neighbours, 3);
+        assert!(g.u_g.abs() < 1e-20);
+        // Seen edge-on, the same triangle's vertices are collinear: nothing to fit.
+        assert_eq!(
+            local_geometry(&single, &adj, 0, &p, &Vector3::x()),
+            Err(CurvatureError::Degenerate { neighbours: 3 })
+        );
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let mesh = icosphere(1.0, 1);
+        let adj = VertexTriangles::new(&mesh);
+        let p = point_on(&mesh, 0, &mut SplitMix(1));
+        let n = mesh.area_normal(0);
+        let count = mesh.triangles.len();
+        assert_eq!(
+            local_geometry(&mesh, &adj, count, &p, &n),
+            Err(CurvatureError::TriangleOutOfRange {
+                triangle: count,
+                count
+            })
+        );
+        let nan = Point3::new(f64::NAN, 0.0, 0.0);
+        assert_eq!(
+            local_geometry(&mesh, &adj, 0, &nan, &n),
+            Err(CurvatureError::NonFiniteInput { what: "point" })
+        );
+        let inf = Vector3::new(0.0, f64::INFINITY, 0.0);
+        assert_eq!(
+            local_geometry(&mesh, &adj, 0, &p, &inf),
+            Err(CurvatureError::NonFiniteInput { what: "normal" })
+        );
+        assert_eq!(
+            local_geometry(&mesh, &adj, 0, &p, &Vector3::zeros()),
+            Err(CurvatureError::ZeroNormal)
+        );
+        // A huge but finite normal is only a direction.
+        let huge = n.normalize() * 1e300;
+        assert!(local_geometry(&mesh, &adj, 0, &p, &huge).is_ok());
+        let other = icosphere(1.0, 2);
+        assert!(matches!(
+            local_geometry(&other, &adj, 0, &p, &n),
+            Err(CurvatureError::AdjacencyMismatch { .. })
+        ));
+        // Hand-built meshes may name missing vertices or hold NaN positions.
+        let mut broken = mesh.clone();
+        broken.triangles[1] = [0, 1, 9999];
+        let broken_adj = VertexTriangles::new(&broken);
+        let with_zero = (0..broken.triangles.len())
+            .find(|&t| t != 1 && broken.triangles[t].contains(&0))
+            .unwrap();
+        assert!(matches!(
+            local_geometry(&broken, &broken_adj, with_zero, &p, &n),
+            Err(CurvatureError::InvalidVertex { vertex: 9999, .. })
+        ));
+        assert!(matches!(
+            local_geometry(&broken, &broken_adj, 1, &p, &n),
+            Err(CurvatureError::InvalidVertex { vertex: 9999, .. })
+        ));
+        let mut poisoned = mesh.clone();
+        let v = poisoned.triangles[0][0] as usize;
+        poisoned.vertices[v].x = f64::NAN;
+        let poisoned_adj = VertexTriangles::new(&poisoned);
+        assert!(matches!(
+            local_geometry(&poisoned, &poisoned_adj, 0, &p, &n),
+            Err(CurvatureError::InvalidVertex { .. })
+        ));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn scaling_the_mesh_by_s_scales_u_g_by_one_over_s_squared(
+            s in 1e-3f64..1e3,
+            seed in any::<u64>(),
+        ) {
+            let base = cylinder(0.03, 0.2, 40, 30);
+            let adj = VertexTriangles::new(&base);
+            let mut rng = SplitMix(seed);
+            let t = rng.below(base.triangles.len());
+            let p = point_on(&base, t, &mut rng);
+            let n = base.area_normal(t);
+            let scaled = TriMesh {
+                vertices: base.vertices.iter().map(|v| v * s).collect(),
+                triangles: base.triangles.clone(),
+            };
+            let g = local_geometry(&base, &adj, t, &p, &n).unwrap();
+            let gs = local_geometry(&scaled, &adj, t, &(p * s), &n).unwrap();
+            let close = |x: f64, y: f64, unit: f64| (x - y).abs() <= 1e-9 * unit;
+            let unit = 1.0 / 0.03;
+            prop_assert!(close(gs.u_g * s * s, g.u_g, unit * unit), "{} vs {}", gs.u_g * s * s, g.u_g);
+            prop_assert!(close(gs.k1 * s, g.k1, unit) && close(gs.k2 * s, g.k2, unit));
+            prop_assert!(close(gs.residual_m / s, g.residual_m, 0.03));
+            prop_assert_eq!(gs.neighbours, g.neighbours);
+        }
+    }
+}
