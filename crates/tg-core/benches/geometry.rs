@@ -10,7 +10,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Point3, Vector3};
 use tg_core::TriMesh;
 use tg_core::sample::{Parameterisation, PregraspMapper, SurfaceSampler};
-use tg_core::stream::Stream;
+use tg_core::stream::{Stream, stream_key};
 
 // ---------------------------------------------------------------- sampling
 
@@ -77,11 +77,14 @@ fn sampling_benches(c: &mut Criterion) {
             acc
         })
     });
+    // As a generator runs it: the key is derived once per object, each sample
+    // index opens its own stream.
+    let key = stream_key(7, 11);
     group.bench_function("stream_plus_surface_sample_100k_tris", |b| {
         b.iter(|| {
             let mut acc = Vector3::zeros();
             for i in 0..n as u64 {
-                let [s0, s1] = Stream::new(7, 11, black_box(i)).unit_point::<2>();
+                let [s0, s1] = Stream::from_key(key, black_box(i)).unit_point::<2>();
                 acc += sampler.sample(s0, s1).point.coords;
             }
             acc

@@ -106,8 +106,12 @@ pub struct SurfaceSampler {
     cum: Vec<f64>,
     /// The total area `A` (the last prefix sum).
     total: f64,
-    /// The last triangle with positive area: where `s0 = 1` lands.
+    /// The last triangle with a non-empty interval `[A_{i-1}, A_i)`: where `s0 = 1` lands.
     last: usize,
+    /// Guide table: `guide[k]` is the first triangle `i` with `bucket(cum[i]) >= k`.
+    guide: Vec<u32>,
+    /// `bucket(x) = floor(x * bucket_scale)`, about one bucket per triangle.
+    bucket_scale: f64,
 }
 
 impl SurfaceSampler {
@@ -142,23 +146,65 @@ impl SurfaceSampler {
             } else {
                 Vector3::zeros()
             };
-            let area = 0.5 * double_area;
-            if area > 0.0 {
+            let before = total;
+            total += 0.5 * double_area;
+            // Only a triangle that widens the running sum owns a non-empty
+            // interval of eq. 6.13 (one far below the sum's rounding does not).
+            if total > before {
                 last = t;
             }
-            total += area;
             cum.push(total);
             tris.push(Tri { v1, e2, e3, normal });
         }
         if !(total.is_finite() && total > 0.0) {
             return Err(SampleError::BadArea { area: total });
         }
+        let n = cum.len();
+        let bucket_scale = n as f64 / total;
+        let bucket = |x: f64| (x * bucket_scale) as usize;
+        // u32 entries halve the table; a mesh too large for them (never seen in
+        // practice) just goes without it and uses the full binary search.
+        let mut guide = Vec::new();
+        if let Ok(n32) = u32::try_from(n) {
+            guide = vec![n32; bucket(total) + 2];
+            let mut k = 0;
+            for (i, &c) in (0u32..).zip(&cum) {
+                let top = bucket(c).min(guide.len() - 1);
+                while k <= top {
+                    guide[k] = i;
+                    k += 1;
+                }
+            }
+        }
         Ok(Self {
             tris,
             cum,
             total,
             last,
+            guide,
+            bucket_scale,
         })
+    }
+
+    /// The first triangle `i` with `cum[i] > x` (`n` if none): the binary search of eq. 6.13.
+    ///
+    /// The guide table (Chen and Asau's cutpoint method) narrows the search to the
+    /// triangles whose prefix sums share `x`'s bucket, usually one or two; since
+    /// `bucket` is monotone, the answer always lies in `guide[k]..=guide[k + 1]`,
+    /// so the result is exactly the full binary search's.
+    #[inline]
+    fn find(&self, x: f64) -> usize {
+        let k = (x * self.bucket_scale) as usize;
+        match (self.guide.get(k), self.guide.get(k + 1)) {
+            (Some(&lo), Some(&hi)) => {
+                let (lo, hi) = (lo as usize, (hi as usize + 1).min(self.cum.len()));
+                match self.cum.get(lo..hi) {
+                    Some(window) => lo + window.partition_point(|&c| c <= x),
+                    None => self.cum.partition_point(|&c| c <= x),
+                }
+            }
+            _ => self.cum.partition_point(|&c| c <= x),
+        }
     }
 
     /// Number of triangles (including degenerate ones, which are never sampled).
@@ -178,7 +224,7 @@ impl SurfaceSampler {
         // thesis eq. 6.13: triangle i with s0*A in [A_{i-1}, A_i); zero-area
         // triangles have empty intervals and are skipped by the strict `>`.
         let x = s0 * self.total;
-        let i = self.cum.partition_point(|&c| c <= x).min(self.last);
+        let i = self.find(x).min(self.last);
         let hi = self.cum.get(i).copied().unwrap_or(self.total);
         let lo = match i.checked_sub(1) {
             Some(p) => self.cum.get(p).copied().unwrap_or(0.0),
@@ -737,6 +783,32 @@ mod tests {
     // ---------- surface sampling ----------
 
     #[test]
+    fn guide_table_search_equals_full_binary_search() {
+        // Extreme area ratios, runs of zero-area triangles, a zero-area tail.
+        let mut areas = Vec::new();
+        for k in 0..2000 {
+            areas.push(match k % 7 {
+                0 => 0.0,
+                1 => 1e-12,
+                2 => 1e3,
+                _ => (k as f64).sqrt() * 1e-3,
+            });
+        }
+        areas.extend([0.0; 5]);
+        let sampler = SurfaceSampler::new(&triangles_with_areas(&areas)).unwrap();
+        let full = |x: f64| sampler.cum.partition_point(|&c| c <= x);
+        let mut xs = vec![0.0, sampler.total, f64::MIN_POSITIVE];
+        for &c in &sampler.cum {
+            xs.extend([c, c.next_down().max(0.0), c.next_up().min(sampler.total)]);
+        }
+        let mut s = Stream::new(30, 0, 0);
+        xs.extend((0..20_000).map(|_| s.next_f64() * sampler.total));
+        for x in xs {
+            assert_eq!(sampler.find(x), full(x), "x = {x}");
+        }
+    }
+
+    #[test]
     fn triangle_hits_follow_areas() {
         // Areas over three orders of magnitude, with a degenerate triangle inside.
         let mut areas: Vec<f64> = (1..=20).map(|k| (k * k) as f64 * 1e-3).collect();
@@ -895,6 +967,11 @@ mod tests {
         areas[0] = 0.0;
         let sampler = SurfaceSampler::new(&triangles_with_areas(&areas)).unwrap();
         assert_eq!(sampler.sample(0.0, 0.5).triangle, 1);
+        // A triangle too small to change the running sum owns no interval, even at s0 = 1.
+        let sampler = SurfaceSampler::new(&triangles_with_areas(&[1.0, 1e-20, 0.0])).unwrap();
+        let end = sampler.sample(1.0, 0.5);
+        assert_eq!(end.triangle, 0);
+        assert!(end.point.iter().all(|c| c.is_finite()));
     }
 
     #[test]
