@@ -10,5 +10,6 @@ pub mod mesh;
 pub mod objects;
 pub mod sample;
 pub mod stream;
+pub mod summary;
 
 pub use mesh::{Mesh, MeshError, TriMesh};

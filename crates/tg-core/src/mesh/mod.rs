@@ -313,6 +313,21 @@ impl Mesh {
     }
 }
 
+impl Mesh {
+    /// Repairs an in-memory mesh already in metres (e.g. a built-in object).
+    pub fn from_trimesh(name: &str, tri: TriMesh) -> Result<Self, MeshError> {
+        let polygons = tri.triangles.len();
+        let (tri, mut report) = repair::repair(name, tri)?;
+        report.polygons_in = polygons;
+        Ok(Self {
+            name: name.to_string(),
+            tri,
+            scale_factor: 1.0,
+            report,
+        })
+    }
+}
+
 /// The factor that realises `scale` on `tri` (in file units).
 fn scale_factor(name: &str, tri: &TriMesh, scale: Scale) -> Result<f64, MeshError> {
     let invalid = |reason: String| MeshError::InvalidScale {

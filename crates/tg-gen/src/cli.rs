@@ -1,0 +1,65 @@
+//! Command-line arguments (clap derive).
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// tgrasp's generator and inspection tool.
+#[derive(Debug, Parser)]
+#[command(name = "tg-gen", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Load a mesh file, repair it and print its report and mass properties.
+    Mesh(MeshArgs),
+    /// Write the built-in objects as OFF files plus a TOML catalogue.
+    Objects(ObjectsArgs),
+}
+
+/// How to scale a mesh from file units to metres.
+#[derive(Debug, Args)]
+#[group(multiple = false)]
+pub struct ScaleArgs {
+    /// Multiply the file's coordinates by this factor to get metres.
+    #[arg(long)]
+    pub scale: Option<f64>,
+    /// Scale so that the longest bounding-box side is this many metres.
+    #[arg(long = "size-m")]
+    pub size_m: Option<f64>,
+}
+
+/// Arguments of `tg-gen mesh`.
+#[derive(Debug, Args)]
+pub struct MeshArgs {
+    /// The mesh file (.off, .obj, .stl, .ply).
+    pub path: PathBuf,
+    /// Scaling to metres.
+    #[command(flatten)]
+    pub scale: ScaleArgs,
+    /// Density of the homogeneous solid (kg/m^3).
+    #[arg(long, default_value_t = tg_core::mass::DEFAULT_DENSITY_KG_M3)]
+    pub density: f64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen objects`.
+#[derive(Debug, Args)]
+pub struct ObjectsArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "tgrasp-objects")]
+    pub out: PathBuf,
+    /// Density of the objects (kg/m^3).
+    #[arg(long, default_value_t = tg_core::mass::DEFAULT_DENSITY_KG_M3)]
+    pub density: f64,
+    /// Print the reports as a JSON array instead of text.
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,14 @@
+//! The subcommands' implementations.
+
+mod mesh;
+mod objects;
+
+use crate::cli::{Cli, Command};
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Mesh(args) => mesh::run(&args),
+        Command::Objects(args) => objects::run(&args),
+    }
+}
