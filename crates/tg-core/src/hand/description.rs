@@ -572,3 +572,290 @@ pub(crate) fn parse(text: &str) -> Result<Hand, HandError> {
         exclude,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand::Closing;
+
+    /// A one-finger hand; `{units}`, `{joint}` and `{extra}` are replaced by the tests.
+    const TEMPLATE: &str = r#"
+name = "finger"
+units = { length = "mm", angle = "deg" }
+
+[[dof]]
+name = "flex"
+closing = "increase"
+
+[[link]]
+name = "palm"
+material = "metal"
+[[link.shape]]
+type = "box"
+size = [40, 40, 10]
+xyz = [0, 0, -5]
+
+[[link]]
+name = "finger"
+material = "rubber"
+[[link.shape]]
+type = "capsule"
+radius = 8
+a = [-50, 0, 0]
+b = [0, 0, 0]
+
+[[joint]]
+name = "j"
+type = "revolute"
+parent = "palm"
+child = "finger"
+origin = { xyz = [10, 0, 0], rpy = [0, -90, 0] }
+dh = { theta = 0, d = 0, a = 50, alpha = 0 }
+lower = 0
+upper = 90
+dof = "flex"
+"#;
+
+    fn load(text: &str) -> Result<Hand, HandError> {
+        parse(text)
+    }
+
+    fn invalid_key(text: &str) -> (String, String) {
+        match load(text) {
+            Err(HandError::Invalid { key, message }) => (key, message),
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+    }
+
+    fn syntax(text: &str) -> ParseError {
+        match load(text) {
+            Err(HandError::Syntax(e)) => e,
+            other => panic!("expected Syntax, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn template_loads_in_si_units() {
+        let hand = load(TEMPLATE).unwrap();
+        assert_eq!(hand.name(), "finger");
+        assert_eq!(hand.links()[1].material, "rubber");
+        let d = &hand.dofs()[0];
+        assert_eq!((d.lower, d.upper.to_degrees().round()), (0.0, 90.0));
+        assert_eq!(d.closing, Closing::Increase);
+        match &hand.links()[1].shapes[0].geometry {
+            Geometry::Capsule { a, radius, .. } => {
+                assert!((a.x + 0.05).abs() < 1e-15 && (radius - 0.008).abs() < 1e-15);
+            }
+            g => panic!("{g:?}"),
+        }
+        // Origin rotated -90 deg about y puts the joint's z along +x; after 90 deg the
+        // 50 mm DH link points from (10, 0, 0) mm along the rotated x.
+        let poses = hand.forward(&[std::f64::consts::FRAC_PI_2]).unwrap();
+        let tip = poses[1].pose.translation.vector * 1e3;
+        assert!(
+            (tip - Vector3::new(10.0, 50.0, 0.0)).norm() < 1e-9,
+            "{tip:?}"
+        );
+    }
+
+    #[test]
+    fn metre_radian_file_gives_the_same_hand() {
+        let si = TEMPLATE
+            .replace(
+                r#"length = "mm", angle = "deg""#,
+                r#"length = "m", angle = "rad""#,
+            )
+            .replace("size = [40, 40, 10]", "size = [0.04, 0.04, 0.01]")
+            .replace("xyz = [0, 0, -5]", "xyz = [0, 0, -0.005]")
+            .replace("radius = 8", "radius = 0.008")
+            .replace("a = [-50, 0, 0]", "a = [-0.05, 0, 0]")
+            .replace(
+                "xyz = [10, 0, 0], rpy = [0, -90, 0]",
+                "xyz = [0.01, 0, 0], rpy = [0, -1.5707963267948966, 0]",
+            )
+            .replace("a = 50,", "a = 0.05,")
+            .replace("upper = 90", "upper = 1.5707963267948966");
+        let (a, b) = (load(TEMPLATE).unwrap(), load(&si).unwrap());
+        for q in [0.0, 0.3, 1.2] {
+            let (pa, pb) = (a.forward(&[q]).unwrap(), b.forward(&[q]).unwrap());
+            for (x, y) in pa.iter().zip(&pb) {
+                assert!((x.pose.translation.vector - y.pose.translation.vector).norm() < 1e-15);
+                assert!(x.pose.rotation.angle_to(&y.pose.rotation) < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_keys_are_named_with_their_line() {
+        let e = syntax(&TEMPLATE.replace("dof = \"flex\"\n", "dof = \"flex\"\naxes = [1, 0, 0]\n"));
+        assert!(e.message.contains("unknown field `axes`"), "{e}");
+        let line = TEMPLATE.lines().count() + 1;
+        assert_eq!(e.location, Location::Line(line), "{e}");
+
+        let e = syntax(&TEMPLATE.replace("type = \"capsule\"", "type = \"cone\""));
+        assert!(e.message.contains("cone"), "{e}");
+        let e = syntax(&TEMPLATE.replace("radius = 8\n", "radius = 8\nlength = 3\n"));
+        assert!(e.message.contains("length"), "{e}");
+        let e = syntax(&TEMPLATE.replace("closing = \"increase\"", "closing = \"inwards\""));
+        assert!(e.message.contains("inwards"), "{e}");
+        let e = syntax(&TEMPLATE.replace(r#"angle = "deg""#, r#"angle = "grad""#));
+        assert!(e.message.contains("grad"), "{e}");
+        let e = syntax(&TEMPLATE.replace("units = { length = \"mm\", angle = \"deg\" }\n", ""));
+        assert!(e.message.contains("units"), "{e}");
+        let e = syntax("name = \"x\"\nunits = [");
+        assert!(matches!(e.location, Location::Line(2)), "{e}");
+    }
+
+    #[test]
+    fn semantic_errors_name_the_item() {
+        let cases: [(String, &str, &str); 12] = [
+            (
+                TEMPLATE.replace("parent = \"palm\"", "parent = \"base\""),
+                "joint[0] 'j'.parent",
+                "base",
+            ),
+            (
+                TEMPLATE.replace("dof = \"flex\"\n", "dof = \"bend\"\n"),
+                "joint[0] 'j'.dof",
+                "bend",
+            ),
+            (
+                TEMPLATE.replace("dof = \"flex\"\n", ""),
+                "joint[0] 'j'.dof",
+                "DoF",
+            ),
+            (
+                TEMPLATE.replace(
+                    "dh = { theta = 0, d = 0, a = 50, alpha = 0 }",
+                    "dh = { theta = 0, d = 0, a = 50, alpha = 0 }\naxis = [0, 0, 1]",
+                ),
+                "joint[0] 'j'.axis",
+                "dh",
+            ),
+            (
+                TEMPLATE.replace("dh = { theta = 0, d = 0, a = 50, alpha = 0 }\n", ""),
+                "joint[0] 'j'",
+                "axis",
+            ),
+            (
+                TEMPLATE.replace("lower = 0\n", ""),
+                "joint[0] 'j'.lower",
+                "lower",
+            ),
+            (
+                TEMPLATE.replace("lower = 0\n", "lower = 100\n"),
+                "joint[0] 'j'.lower",
+                "interval",
+            ),
+            (
+                TEMPLATE.replace("type = \"revolute\"", "type = \"fixed\""),
+                "joint[0] 'j'.lower",
+                "fixed",
+            ),
+            (
+                TEMPLATE.replace("radius = 8", "radius = -8"),
+                "link[1] 'finger'.shape[0]",
+                "radius",
+            ),
+            (
+                TEMPLATE.replace("name = \"finger\"\nmaterial", "name = \"palm\"\nmaterial"),
+                "link[1] 'palm'",
+                "twice",
+            ),
+            (
+                TEMPLATE.replace("xyz = [0, 0, -5]", "min = [0, 0, 0]"),
+                "link[0] 'palm'.shape[0]",
+                "either",
+            ),
+            (
+                TEMPLATE.replace("dof = \"flex\"\n", "dof = \"flex\"\nratio = 0\n"),
+                "joint[0] 'j'.ratio",
+                "non-zero",
+            ),
+        ];
+        for (text, key, word) in cases {
+            let (k, m) = invalid_key(&text);
+            assert_eq!(k, key, "message: {m}");
+            assert!(m.contains(word), "{key}: {m}");
+        }
+    }
+
+    #[test]
+    fn tree_errors_are_caught() {
+        // A second joint onto the same child.
+        let twice = format!(
+            "{TEMPLATE}\n[[joint]]\nname = \"k\"\ntype = \"fixed\"\nparent = \"palm\"\nchild = \"finger\"\n"
+        );
+        let (k, m) = invalid_key(&twice);
+        assert_eq!(k, "joint[1] 'k'.child", "{m}");
+        // The palm as a child.
+        let (k, _) = invalid_key(&TEMPLATE.replace(
+            "parent = \"palm\"\nchild = \"finger\"",
+            "parent = \"finger\"\nchild = \"palm\"",
+        ));
+        assert_eq!(k, "joint[0] 'j'.child");
+        // A link no joint reaches.
+        let orphan = format!("{TEMPLATE}\n[[link]]\nname = \"loose\"\nmaterial = \"metal\"\n");
+        let (k, m) = invalid_key(&orphan);
+        assert_eq!(k, "link[2] 'loose'", "{m}");
+        // A DoF that drives nothing.
+        let idle = TEMPLATE.replace(
+            "[[link]]\nname = \"palm\"",
+            "[[dof]]\nname = \"idle\"\nclosing = \"none\"\n\n[[link]]\nname = \"palm\"",
+        );
+        let (k, m) = invalid_key(&idle);
+        assert_eq!(k, "dof[1] 'idle'", "{m}");
+        // An exclusion naming an unknown link.
+        let excl = format!("{TEMPLATE}\n[self_collision]\nexclude = [[\"palm\", \"thumb\"]]\n");
+        let (k, m) = invalid_key(&excl);
+        assert_eq!(k, "self_collision.exclude[0]");
+        assert!(m.contains("thumb"));
+    }
+
+    #[test]
+    fn joints_are_ordered_parents_first() {
+        // The distal joint is written before the proximal one.
+        let text = format!(
+            "{TEMPLATE}\n[[link]]\nname = \"tip\"\nmaterial = \"metal\"\n\n\
+             [[joint]]\nname = \"j2\"\ntype = \"prismatic\"\nparent = \"finger\"\nchild = \"tip\"\n\
+             axis = [2, 0, 0]\nlower = -5\nupper = 5\ndof = \"flex\"\nratio = 0.1\n"
+        )
+        .replace("[[joint]]\nname = \"j\"\n", "[[joint]]\nname = \"j0\"\n");
+        let reordered = {
+            let (head, rest) = text.split_at(text.find("[[joint]]\nname = \"j0\"").unwrap());
+            let split = rest.find("\n[[link]]\nname = \"tip\"").unwrap();
+            let (j0, tail) = rest.split_at(split);
+            format!("{head}{tail}\n{j0}")
+        };
+        // Mixed revolute and prismatic joints on one DoF are rejected...
+        let (k, m) = invalid_key(&reordered);
+        assert_eq!(k, "dof[0] 'flex'", "{m}");
+        // ...so drive the prismatic one by its own DoF.
+        let ok = reordered
+            .replace("dof = \"flex\"\nratio = 0.1", "dof = \"slide\"")
+            .replace("[[link]]\nname = \"palm\"", "[[dof]]\nname = \"slide\"\nclosing = \"none\"\nlower = -2\n\n[[link]]\nname = \"palm\"");
+        let hand = load(&ok).unwrap();
+        let names: Vec<_> = hand.joints().iter().map(|j| j.name.as_str()).collect();
+        assert_eq!(names, ["j0", "j2"]);
+        let slide = &hand.dofs()[hand.dof_index("slide").unwrap()];
+        // The stated lower bound (-2 mm) narrows the joint's -5..5 mm; the axis is normalised.
+        assert!((slide.lower + 0.002).abs() < 1e-15 && (slide.upper - 0.005).abs() < 1e-15);
+        assert_eq!(hand.joints()[1].axis.into_inner(), Vector3::x());
+        assert_eq!(hand.joint_path(hand.link_index("tip").unwrap()), vec![0, 1]);
+    }
+
+    #[test]
+    fn degenerate_hulls_are_rejected() {
+        let flat = TEMPLATE.replace(
+            "type = \"capsule\"\nradius = 8\na = [-50, 0, 0]\nb = [0, 0, 0]",
+            "type = \"convex\"\npoints = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 3, 0]]",
+        );
+        let (k, m) = invalid_key(&flat);
+        assert_eq!(k, "link[1] 'finger'.shape[0]");
+        assert!(m.contains("coplanar"), "{m}");
+        let three = flat.replace(", [1, 1, 0], [2, 3, 0]", "");
+        assert!(invalid_key(&three).1.contains("at least 4"));
+        let solid = flat.replace("[2, 3, 0]", "[2, 3, 1]");
+        assert!(load(&solid).is_ok());
+    }
+}
