@@ -1215,15 +1215,16 @@ mod tests {
             ("f3_proximal", "f3_distal"),
             ("palm", "f1_knuckle"),
             ("palm", "f3_proximal"),
+            // Disabled by the at-load rule for these shapes (see the description file).
+            ("palm", "f1_proximal"),
         ] {
             assert!(!hand.collision_enabled(id(a), id(b)), "{a}-{b}");
             assert!(!hand.collision_enabled(id(b), id(a)), "{b}-{a}");
         }
-        // Enabled: finger vs finger, proximal and distal links vs the palm, F3 distal vs palm.
+        // Enabled: finger vs finger, the distal links vs the palm.
         for (a, b) in [
             ("f1_distal", "f3_distal"),
             ("f1_knuckle", "f2_knuckle"),
-            ("palm", "f1_proximal"),
             ("palm", "f2_distal"),
             ("palm", "f3_distal"),
         ] {
@@ -1232,7 +1233,72 @@ mod tests {
         assert!(!hand.collision_enabled(3, 3));
         assert!(!hand.collision_enabled(0, 99));
         let n = hand.links().len();
-        assert_eq!(hand.self_collision_pairs().len(), n * (n - 1) / 2 - 10);
+        assert_eq!(hand.self_collision_pairs().len(), n * (n - 1) / 2 - 12);
+    }
+
+    /// A lower bound on the distance between two boxes (separating-axis test; > 0 means disjoint).
+    fn box_separation(a: &Shape, pa: &Isometry3<f64>, b: &Shape, pb: &Isometry3<f64>) -> f64 {
+        let frame = |s: &Shape, p: &Isometry3<f64>| {
+            let Geometry::Box { half_extents } = s.geometry else {
+                panic!("not a box: {s:?}");
+            };
+            let f = p * s.pose;
+            let axes = [Vector3::x(), Vector3::y(), Vector3::z()].map(|v| f.rotation * v);
+            (f.translation.vector, axes, half_extents)
+        };
+        let (ca, ua, ha) = frame(a, pa);
+        let (cb, ub, hb) = frame(b, pb);
+        let mut axes: Vec<Vector3<f64>> = ua.iter().chain(&ub).copied().collect();
+        for x in &ua {
+            for y in &ub {
+                let c = x.cross(y);
+                if c.norm() > 1e-9 {
+                    axes.push(c.normalize());
+                }
+            }
+        }
+        let radius = |u: &[Vector3<f64>; 3], h: &Vector3<f64>, ax: &Vector3<f64>| -> f64 {
+            (0..3).map(|i| h[i] * u[i].dot(ax).abs()).sum()
+        };
+        axes.iter()
+            .map(|ax| (cb - ca).dot(ax).abs() - radius(&ua, &ha, ax) - radius(&ub, &hb, ax))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    #[test]
+    fn barrett_open_hand_is_free_of_self_collision_at_every_spread() {
+        // GraspIt! disables pairs that touch at load (sheet 1.6); the description lists
+        // those for its shapes, so no enabled pair may touch with the hand open.
+        let hand = barrett();
+        for degrees in 0..=180 {
+            let poses = hand
+                .forward(&[f64::from(degrees) * DEG, 0.0, 0.0, 0.0])
+                .unwrap();
+            for (a, b) in hand.self_collision_pairs() {
+                let (la, lb) = (&hand.links()[a], &hand.links()[b]);
+                for sa in &la.shapes {
+                    for sb in &lb.shapes {
+                        let (pa, pb) = (&poses[a].pose, &poses[b].pose);
+                        let ((lo_a, hi_a), (lo_b, hi_b)) = (sa.aabb(pa), sb.aabb(pb));
+                        let gap = (0..3)
+                            .map(|i| (lo_b[i] - hi_a[i]).max(lo_a[i] - hi_b[i]))
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        if gap > 0.2 * MM {
+                            continue;
+                        }
+                        // Overlapping bounds: only two boxes can be told apart here.
+                        let sep = box_separation(sa, pa, sb, pb);
+                        assert!(
+                            sep > 0.2 * MM,
+                            "spread {degrees}: {} and {} within {:.3} mm",
+                            la.name,
+                            lb.name,
+                            sep / MM
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]
