@@ -103,6 +103,14 @@ enum AngleUnit {
 }
 
 impl UnitsToml {
+    /// Metres and radians (the URDF sidecar's units).
+    pub(crate) fn si() -> Self {
+        Self {
+            length: LengthUnit::M,
+            angle: AngleUnit::Rad,
+        }
+    }
+
     /// Metres per file length unit.
     fn length(self) -> f64 {
         match self.length {

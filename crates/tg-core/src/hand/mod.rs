@@ -4,7 +4,7 @@
 //!
 //! A hand is data (thesis 5.1: "geometrically correct and consistent models of
 //! commercially available hands"), read from a description file ([`description`]) or
-//! a URDF. Two hands are built in and loaded through the same path as a
+//! a URDF ([`urdf`]). Two hands are built in and loaded through the same path as a
 //! user's file: the Barrett BH8-280 ([`Hand::barrett_bh8_280`]) and a parallel-jaw
 //! gripper ([`Hand::parallel_jaw`]).
 //!
@@ -25,6 +25,7 @@
 //! allow (as GraspIt!'s `DOF::updateMinMax`) and of any range the description states.
 
 pub mod description;
+pub mod urdf;
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -378,6 +379,11 @@ impl Hand {
     /// Parses and validates a TOML hand description (format in [`description`]).
     pub fn from_toml_str(text: &str) -> Result<Self, HandError> {
         description::parse(text)
+    }
+
+    /// Parses a URDF, with an optional TOML sidecar for what URDF lacks (see [`urdf`]).
+    pub fn from_urdf_str(urdf: &str, sidecar: Option<&str>) -> Result<Self, HandError> {
+        urdf::parse(urdf, sidecar)
     }
 
     /// The hand's name.
