@@ -621,7 +621,7 @@ fn check_shape(key: &str, shape: &Shape) -> Result<(), HandError> {
         }
     };
     let finite_point = |p: &Point3<f64>| p.iter().all(|c| c.is_finite());
-    if !(to_finite(&shape.pose)) {
+    if !is_finite_iso(&shape.pose) {
         return bad("pose is not finite".into());
     }
     match &shape.geometry {
@@ -663,7 +663,7 @@ fn check_shape(key: &str, shape: &Shape) -> Result<(), HandError> {
 }
 
 /// Whether an isometry has only finite numbers.
-fn to_finite(iso: &Isometry3<f64>) -> bool {
+fn is_finite_iso(iso: &Isometry3<f64>) -> bool {
     iso.translation.vector.iter().all(|c| c.is_finite())
         && iso.rotation.coords.iter().all(|c| c.is_finite())
 }
@@ -745,7 +745,7 @@ pub(crate) fn assemble(spec: HandSpec) -> Result<Hand, HandError> {
                 "a joint's parent and child must differ",
             ));
         }
-        if !(to_finite(&js.origin) && to_finite(&js.post)) {
+        if !(is_finite_iso(&js.origin) && is_finite_iso(&js.post)) {
             return Err(HandError::invalid(
                 format!("{}.origin", js.key),
                 "not finite",
@@ -1418,6 +1418,21 @@ mod tests {
             let joints = hand.joint_values(&[spread, q[0], q[1], q[2]]).unwrap();
             prop_assert_eq!(joints[hand.joint_index("f1_j0").unwrap()], spread);
             prop_assert_eq!(joints[hand.joint_index("f2_j0").unwrap()], spread);
+        }
+
+        #[test]
+        fn any_dofs_give_joints_within_limits(d in proptest::array::uniform4(-10.0..10.0f64)) {
+            let hand = barrett();
+            let clamped = hand.clamp_dofs(&d).unwrap();
+            for (dof, q) in hand.dofs().iter().zip(&clamped) {
+                prop_assert!(dof.lower <= *q && *q <= dof.upper);
+            }
+            let joints = hand.joint_values(&d).unwrap();
+            for (j, v) in hand.joints().iter().zip(&joints) {
+                prop_assert!(j.lower <= *v && *v <= j.upper, "{}: {}", j.name, v);
+            }
+            prop_assert_eq!(hand.forward(&d).unwrap(), hand.forward(&clamped).unwrap());
+            prop_assert_eq!(hand.forward(&d).unwrap(), hand.forward_joints(&joints).unwrap());
         }
 
         #[test]
