@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector3};
 
+pub use off::write_off;
 pub use repair::RepairReport;
 
 /// Where in a file a parse error happened.
