@@ -30,8 +30,7 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
         };
         joined.clear();
         joined.push_str(head);
-        loop {
-            let Some((_, next)) = lines.next() else { break };
+        for (_, next) in lines.by_ref() {
             let next = strip_comment(next);
             joined.push(' ');
             match next.trim_ascii_end().strip_suffix('\\') {
@@ -148,5 +147,182 @@ impl State {
             ));
         }
         Ok(self.soup)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::fmt::Write as _;
+
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::mesh::off::tests::{soup_strategy, tokenish};
+
+    fn faces(s: &PolygonSoup) -> Vec<Vec<u32>> {
+        s.faces().map(<[u32]>::to_vec).collect()
+    }
+
+    fn err_at(text: &str) -> ParseError {
+        parse(text.as_bytes()).expect_err("should be rejected")
+    }
+
+    #[test]
+    fn all_corner_forms_and_statements() {
+        let text = "# exported\nmtllib box.mtl\no box\ng side\ns 1\nusemtl red\n\
+            v 0 0 0\nv 1 0 0 1.0\nv 1 1 0 0.5 0.5 0.5\nv 0 1 0 1 0.2 0.3 0.4\n\
+            vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\nvp 0.5\n\
+            f 1 2 3\nf 1/1 3/3 4/2\nf 1//1 2//1 3//1 4//1\nf 4/3/1 3/2/1 1/1/1\n\
+            l 1 2\np 3\ns off\n";
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(s.positions.len(), 4);
+        assert_eq!(s.positions[2], [1.0, 1.0, 0.0]);
+        assert_eq!(
+            faces(&s),
+            vec![
+                vec![0, 1, 2],
+                vec![0, 2, 3],
+                vec![0, 1, 2, 3],
+                vec![3, 2, 0]
+            ]
+        );
+    }
+
+    #[test]
+    fn negative_indices_are_relative_to_the_vertices_so_far() {
+        let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 0 0 1\nf -4/-1 -1 -2//-1\n";
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(faces(&s), vec![vec![0, 1, 2], vec![0, 3, 2]]);
+    }
+
+    #[test]
+    fn forward_references_resolve_at_the_end() {
+        let s = parse(b"f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
+        assert_eq!(faces(&s), vec![vec![0, 1, 2]]);
+        let e = err_at("v 0 0 0\nv 1 0 0\nf 1 2 9\nv 0 1 0\nf 1 2 3\n");
+        assert_eq!(e.location, Location::Line(3), "{e}");
+        assert!(e.message.contains("vertex 9"), "{e}");
+    }
+
+    #[test]
+    fn continuation_lines_and_crlf() {
+        let text = "v 0 0 0\r\nv 1 \\\r\n 0 0\r\nv 0 1 0\r\nf 1 \\\n2 \\\n3\r\nf 3 2 1 # back\r\n";
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(s.positions[1], [1.0, 0.0, 0.0]);
+        assert_eq!(faces(&s), vec![vec![0, 1, 2], vec![2, 1, 0]]);
+        // An error in a continued statement names the line it starts on.
+        let e = err_at("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n2 \\\n7\n");
+        assert_eq!(e.location, Location::Line(4), "{e}");
+    }
+
+    #[test]
+    fn non_finite_or_missing_coordinates_name_their_line() {
+        for bad in ["nan", "inf", "-1e999"] {
+            let e = err_at(&format!("v 0 0 0\nv 1 0 0\nv 0 {bad} 0\nf 1 2 3\n"));
+            assert_eq!(e.location, Location::Line(3), "{bad}: {e}");
+        }
+        let e = err_at("v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n");
+        assert_eq!(e.location, Location::Line(2), "{e}");
+        assert!(e.message.contains("2 coordinates"), "{e}");
+    }
+
+    #[test]
+    fn bad_indices_name_their_line() {
+        let base = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+        for (face, needle) in [
+            ("f 1 2 0\n", "index 0"),
+            ("f 1 2 -4\n", "before the first vertex"),
+            ("f 1 2 x\n", "'x'"),
+            ("f 1 2 /3\n", "'/3'"),
+            ("f 1 2 99999999999\n", "99999999999"),
+            ("f 1 2 -9223372036854775808\n", "before the first vertex"),
+        ] {
+            let e = err_at(&format!("{base}{face}"));
+            assert_eq!(e.location, Location::Line(4), "{face}: {e}");
+            assert!(e.message.contains(needle), "{face}: {e}");
+        }
+    }
+
+    #[test]
+    fn faces_need_three_corners_but_lines_and_points_are_skipped() {
+        let e = err_at("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n");
+        assert_eq!(e.location, Location::Line(5), "{e}");
+        let s = parse(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\np 1\nf 1 2 3\n").unwrap();
+        assert_eq!(s.face_count(), 1);
+    }
+
+    #[test]
+    fn empty_faceless_and_non_utf8_files() {
+        assert_eq!(err_at("").location, Location::File);
+        assert_eq!(err_at("\n  \n").location, Location::File);
+        let e = err_at("# points only\nv 0 0 0\nv 1 0 0\n");
+        assert_eq!(e.location, Location::File);
+        assert!(e.message.contains("no faces"), "{e}");
+        let e = parse(b"v 0 0 0\nv 1 0 0\ng \xc3\x28\nf 1 2 3\n").unwrap_err();
+        assert_eq!(e.location, Location::Line(3), "{e}");
+    }
+
+    /// A test-only OBJ writer using every corner form and negative indices.
+    fn write_soup(s: &PolygonSoup, choices: &[u8]) -> String {
+        let mut out = String::from("# test\no t\n");
+        // Interleave faces with vertices: each face comes once its corners exist,
+        // so relative indices can be used for it.
+        let mut written = 0usize;
+        let mut pick = choices.iter().cycle();
+        for f in s.faces() {
+            let need = f.iter().map(|&i| i as usize + 1).max().unwrap_or(0);
+            while written < need {
+                let p = s.positions[written];
+                let _ = writeln!(out, "v {:?} {:?} {:?}", p[0], p[1], p[2]);
+                out.push_str("vt 0.5 0.5\nvn 0 0 1\n");
+                written += 1;
+            }
+            out.push_str(if pick.next().unwrap().is_multiple_of(2) {
+                "f"
+            } else {
+                "fo"
+            });
+            for &i in f {
+                let v = if pick.next().unwrap().is_multiple_of(3) {
+                    i as i64 - written as i64
+                } else {
+                    i as i64 + 1
+                };
+                let _ = match pick.next().unwrap() % 4 {
+                    0 => write!(out, " {v}"),
+                    1 => write!(out, " {v}/1"),
+                    2 => write!(out, " {v}//-1"),
+                    _ => write!(out, " {v}/-1/1"),
+                };
+            }
+            out.push('\n');
+        }
+        for p in &s.positions[written..] {
+            let _ = writeln!(out, "v {:?} {:?} {:?}", p[0], p[1], p[2]);
+        }
+        out
+    }
+
+    proptest! {
+        #[test]
+        fn soups_round_trip(s in soup_strategy(), choices in prop::collection::vec(any::<u8>(), 1..16)) {
+            let text = write_soup(&s, &choices);
+            let back = parse(text.as_bytes()).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
+            prop_assert_eq!(back, s);
+        }
+
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+            let _ = parse(&bytes);
+        }
+
+        #[test]
+        fn obj_like_text_never_panics(text in tokenish(&["v", "f", "fo", "vt", "l", "g", "\nv", "\nf", "-9223372036854775808"])) {
+            if let Ok(s) = parse(text.as_bytes()) {
+                let n = s.positions.len() as u32;
+                prop_assert!(s.indices.iter().all(|&i| i < n));
+                prop_assert!(s.positions.iter().flatten().all(|v| v.is_finite()));
+            }
+        }
     }
 }

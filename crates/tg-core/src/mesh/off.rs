@@ -70,9 +70,10 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
     let (nv, nf) = parse_counts(&counts, counts_no)?;
 
     let remaining = lines.0.remaining() as u64;
-    let needed = nv
-        .checked_mul(MIN_VERTEX_BYTES)
-        .and_then(|v| nf.checked_mul(MIN_FACE_BYTES).and_then(|f| v.checked_add(f)));
+    let needed = nv.checked_mul(MIN_VERTEX_BYTES).and_then(|v| {
+        nf.checked_mul(MIN_FACE_BYTES)
+            .and_then(|f| v.checked_add(f))
+    });
     // The last record may lack its line break, hence the one byte of slack.
     if needed.is_none_or(|n| n > remaining.saturating_add(1)) {
         return Err(ParseError::new(
@@ -147,7 +148,9 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
             if i >= nv32 {
                 return Err(ParseError::new(
                     Location::Line(no),
-                    format!("face refers to vertex {i}, but there are only {nv} vertices (0-based)"),
+                    format!(
+                        "face refers to vertex {i}, but there are only {nv} vertices (0-based)"
+                    ),
                 ));
             }
             corners.push(i);
@@ -458,7 +461,13 @@ pub(super) mod tests {
     #[test]
     fn counts_on_the_keyword_line_or_fused_with_it() {
         let body = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
-        for header in ["OFF 3 1 0\n", "OFF3 1 0\n", "OFF\n3 1\n", "3 1 0\n", "off 3 1 0\n"] {
+        for header in [
+            "OFF 3 1 0\n",
+            "OFF3 1 0\n",
+            "OFF\n3 1\n",
+            "3 1 0\n",
+            "off 3 1 0\n",
+        ] {
             let s = parse(format!("{header}{body}").as_bytes())
                 .unwrap_or_else(|e| panic!("{header:?}: {e}"));
             assert_eq!(s.positions.len(), 3, "{header:?}");
@@ -472,7 +481,10 @@ pub(super) mod tests {
             0 0 0  0 0 1  255 0 0 255\n1 0 0 0 0 1 0 255 0 255\n0 1 0 0 0 1 0 0 255 255\n\
             3 0 1 2  0.5 0.5 0.5 1.0\n";
         let s = parse(text.as_bytes()).unwrap();
-        assert_eq!(s.positions, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+        assert_eq!(
+            s.positions,
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+        );
         assert_eq!(faces(&s), vec![vec![0, 1, 2]]);
         for kw in ["COFF", "NOFF", "STOFF", "STCNOFF"] {
             let t = format!("{kw}\n3 1 0\n0 0 0 1\n1 0 0 1\n0 1 0 1\n3 0 1 2\n");
@@ -559,7 +571,10 @@ pub(super) mod tests {
         assert_eq!(err_at("OFF BINARY\n").location, Location::Line(1));
         assert_eq!(err_at("OFF\n3 1 0 7\n").location, Location::Line(2));
         assert_eq!(err_at("OFF\n3 -1 0\n").location, Location::Line(2));
-        assert_eq!(err_at("OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n").location, Location::Line(2));
+        assert_eq!(
+            err_at("OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n").location,
+            Location::Line(2)
+        );
         let mut bytes = b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0 \xff\n3 0 1 2\n".to_vec();
         let e = parse(&bytes).unwrap_err();
         assert_eq!(e.location, Location::Line(5), "{e}");
@@ -578,7 +593,9 @@ pub(super) mod tests {
     pub(in crate::mesh) fn shared_meshes() -> Option<PathBuf> {
         let dir = std::env::var_os("TGRASP_SHARED_MESHES")
             .map(PathBuf::from)
-            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes"));
+            .unwrap_or_else(|| {
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes")
+            });
         dir.is_dir().then_some(dir)
     }
 
@@ -628,7 +645,11 @@ pub(super) mod tests {
                 assert_eq!(soup.face_count(), counts[1], "{}", path.display());
             }
         }
-        assert!(off >= 21, "found only {off} OFF files under {}", dir.display());
+        assert!(
+            off >= 21,
+            "found only {off} OFF files under {}",
+            dir.display()
+        );
     }
 
     /// A test-only OFF writer for soups, in one of several header styles.
@@ -642,7 +663,11 @@ pub(super) mod tests {
         };
         for p in &s.positions {
             let _ = write!(out, "{:?} {:?} {:?}", p[0], p[1], p[2]);
-            out.push_str(if style % 4 == 3 { " 0.1 0.2 0.3 1\n" } else { "\n" });
+            out.push_str(if style % 4 == 3 {
+                " 0.1 0.2 0.3 1\n"
+            } else {
+                "\n"
+            });
         }
         for f in s.faces() {
             let _ = write!(out, "{}", f.len());
@@ -681,14 +706,38 @@ pub(super) mod tests {
     }
 
     /// Text that looks like a mesh file often enough to reach deep parser paths.
-    pub(in crate::mesh) fn tokenish(words: &'static [&'static str]) -> impl Strategy<Value = String> {
+    pub(in crate::mesh) fn tokenish(
+        words: &'static [&'static str],
+    ) -> impl Strategy<Value = String> {
         let word = prop_oneof![
             prop::sample::select(words),
-            prop::sample::select(&[
-                " ", "\n", "\r\n", "\t", "#", "0", "1", "2", "3", "-1", "4", "1.5", "-0", "nan",
-                "inf", "1e999", "4294967295", "4294967296", "18446744073709551616", "/", "//",
-                "\\\n", "\u{e9}",
-            ][..]),
+            prop::sample::select(
+                &[
+                    " ",
+                    "\n",
+                    "\r\n",
+                    "\t",
+                    "#",
+                    "0",
+                    "1",
+                    "2",
+                    "3",
+                    "-1",
+                    "4",
+                    "1.5",
+                    "-0",
+                    "nan",
+                    "inf",
+                    "1e999",
+                    "4294967295",
+                    "4294967296",
+                    "18446744073709551616",
+                    "/",
+                    "//",
+                    "\\\n",
+                    "\u{e9}",
+                ][..]
+            ),
         ];
         prop::collection::vec(word, 0..80).prop_map(|w| w.concat())
     }

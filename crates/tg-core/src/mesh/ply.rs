@@ -133,11 +133,7 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
     let min_f = face_el.map_or(1, |e| e.min_bytes(header.encoding));
     let nf = face_el.map_or(0, |e| e.count);
     let mut soup = PolygonSoup {
-        positions: Vec::with_capacity(capped(
-            u64::from(layout.vertex_count),
-            body.len(),
-            min_v,
-        )),
+        positions: Vec::with_capacity(capped(u64::from(layout.vertex_count), body.len(), min_v)),
         indices: Vec::with_capacity(capped(nf.saturating_mul(3), body.len(), min_f)),
         face_ends: Vec::with_capacity(capped(nf, body.len(), min_f)),
     };
@@ -252,9 +248,8 @@ fn header(bytes: &[u8]) -> Result<Header<'_>, ParseError> {
                 el.props.push(property(&mut t, at)?);
             }
             Some("end_header") => {
-                let encoding = encoding.ok_or_else(|| {
-                    ParseError::new(at, "the header has no 'format' line")
-                })?;
+                let encoding = encoding
+                    .ok_or_else(|| ParseError::new(at, "the header has no 'format' line"))?;
                 return Ok(Header {
                     encoding,
                     elements,
@@ -278,16 +273,18 @@ fn property<'h>(
 ) -> Result<Property<'h>, ParseError> {
     let scalar = |name: Option<&str>| {
         let name = name.unwrap_or("");
-        Scalar::from_name(name).ok_or_else(|| {
-            ParseError::new(at, format!("unknown property type '{name}'"))
-        })
+        Scalar::from_name(name)
+            .ok_or_else(|| ParseError::new(at, format!("unknown property type '{name}'")))
     };
     let first = t.next();
     let kind = if first == Some("list") {
         let count = scalar(t.next())?;
         let item = scalar(t.next())?;
         if count.is_float() {
-            return Err(ParseError::new(at, "a list's count type must be an integer type"));
+            return Err(ParseError::new(
+                at,
+                "a list's count type must be an integer type",
+            ));
         }
         Kind::List { count, item }
     } else {
@@ -306,12 +303,16 @@ fn layout(h: &Header<'_>) -> Result<Layout, ParseError> {
         .iter()
         .position(|e| e.name == "vertex")
         .ok_or_else(|| ParseError::new(end, "the header declares no 'element vertex'"))?;
-    let face = h.elements.iter().position(|e| e.name == "face").ok_or_else(|| {
-        ParseError::new(
-            end,
-            "the header declares no 'element face' (a point cloud has no surface)",
-        )
-    })?;
+    let face = h
+        .elements
+        .iter()
+        .position(|e| e.name == "face")
+        .ok_or_else(|| {
+            ParseError::new(
+                end,
+                "the header declares no 'element face' (a point cloud has no surface)",
+            )
+        })?;
     let (Some(v), Some(f)) = (h.elements.get(vertex), h.elements.get(face)) else {
         return Err(ParseError::new(end, "internal: element lookup failed"));
     };
@@ -344,7 +345,10 @@ fn layout(h: &Header<'_>) -> Result<Layout, ParseError> {
     let vertex_count = u32::try_from(v.count).map_err(|_| {
         ParseError::new(
             Location::Line(v.line),
-            format!("{} vertices are more than the 4294967295 we can index", v.count),
+            format!(
+                "{} vertices are more than the 4294967295 we can index",
+                v.count
+            ),
         )
     })?;
     Ok(Layout {
@@ -413,12 +417,14 @@ impl Body for AsciiBody<'_> {
         if s.is_float() {
             coord(tok, no).map(|v| Some((v, at)))
         } else {
-            tok.parse::<i64>().map(|v| Some((v as f64, at))).map_err(|_| {
-                ParseError::new(
-                    at,
-                    format!("'{tok}' is not an integer, as its property type requires"),
-                )
-            })
+            tok.parse::<i64>()
+                .map(|v| Some((v as f64, at)))
+                .map_err(|_| {
+                    ParseError::new(
+                        at,
+                        format!("'{tok}' is not an integer, as its property type requires"),
+                    )
+                })
         }
     }
 
@@ -556,8 +562,7 @@ fn read_body(
                             }
                             corners.clear();
                             for _ in 0..k {
-                                let (v, vat) =
-                                    r.number(item)?.ok_or_else(|| truncated(r, e, i))?;
+                                let (v, vat) = r.number(item)?.ok_or_else(|| truncated(r, e, i))?;
                                 if !(v >= 0.0 && v < f64::from(layout.vertex_count)) {
                                     return Err(ParseError::new(
                                         vat,
@@ -638,5 +643,439 @@ fn skip_list(
         Ok(())
     } else {
         Err(truncated(r, e, i))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::fmt::Write as _;
+
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::mesh::off::tests::{soup_strategy, tokenish};
+
+    fn faces(s: &PolygonSoup) -> Vec<Vec<u32>> {
+        s.faces().map(<[u32]>::to_vec).collect()
+    }
+
+    /// Appends `v` as the scalar `ty` in the given byte order.
+    fn put(out: &mut Vec<u8>, ty: &str, v: f64, big: bool) {
+        let mut b = match ty {
+            "char" | "int8" => (v as i8).to_le_bytes().to_vec(),
+            "uchar" | "uint8" => (v as u8).to_le_bytes().to_vec(),
+            "short" | "int16" => (v as i16).to_le_bytes().to_vec(),
+            "ushort" | "uint16" => (v as u16).to_le_bytes().to_vec(),
+            "int" | "int32" => (v as i32).to_le_bytes().to_vec(),
+            "uint" | "uint32" => (v as u32).to_le_bytes().to_vec(),
+            "float" | "float32" => (v as f32).to_le_bytes().to_vec(),
+            "double" | "float64" => v.to_le_bytes().to_vec(),
+            _ => panic!("type {ty}"),
+        };
+        if big {
+            b.reverse();
+        }
+        out.extend_from_slice(&b);
+    }
+
+    /// Options of the test-only PLY writer.
+    #[derive(Debug, Clone)]
+    struct Style {
+        format: u8,
+        coord: &'static str,
+        count: &'static str,
+        index: &'static str,
+        extras: bool,
+    }
+
+    /// A test-only PLY writer: the soup, with (if `extras`) extra vertex and face
+    /// properties, a list on the vertices and another element to read past.
+    fn write_ply(s: &PolygonSoup, st: &Style) -> Vec<u8> {
+        let format = ["ascii", "binary_little_endian", "binary_big_endian"][st.format as usize % 3];
+        let mut h = format!("ply\nformat {format} 1.0\ncomment by a test\n");
+        let _ = writeln!(h, "element vertex {}", s.positions.len());
+        if st.extras {
+            h.push_str("property uchar red\nproperty list uchar int16 junk\n");
+        }
+        let _ = write!(h, "property {0} x\nproperty {0} y\n", st.coord);
+        if st.extras {
+            h.push_str("property double nx\n");
+        }
+        let _ = writeln!(h, "property {} z", st.coord);
+        let _ = writeln!(h, "element face {}", s.face_count());
+        if st.extras {
+            h.push_str("property list uchar float texcoord\nproperty int flags\n");
+        }
+        let _ = writeln!(h, "property list {} {} vertex_indices", st.count, st.index);
+        if st.extras {
+            h.push_str(
+                "obj_info after\nelement edge 2\nproperty int vertex1\nproperty int vertex2\n",
+            );
+        }
+        h.push_str("end_header\n");
+        let mut out = h.into_bytes();
+        let ascii = st.format.is_multiple_of(3);
+        let big = st.format % 3 == 2;
+        // Each row is a list of (type, value); ASCII writes one row per line.
+        let mut rows: Vec<Vec<(&str, f64)>> = Vec::new();
+        for p in &s.positions {
+            let mut r = Vec::new();
+            if st.extras {
+                r.extend([
+                    ("uchar", 7.0),
+                    ("uchar", 2.0),
+                    ("int16", -3.0),
+                    ("int16", 4.0),
+                ]);
+            }
+            r.extend([(st.coord, p[0]), (st.coord, p[1])]);
+            if st.extras {
+                r.push(("double", 0.25));
+            }
+            r.push((st.coord, p[2]));
+            rows.push(r);
+        }
+        for f in s.faces() {
+            let mut r = Vec::new();
+            if st.extras {
+                r.extend([
+                    ("uchar", 2.0),
+                    ("float", 0.5),
+                    ("float", 0.75),
+                    ("int", -1.0),
+                ]);
+            }
+            r.push((st.count, f.len() as f64));
+            r.extend(f.iter().map(|&i| (st.index, f64::from(i))));
+            rows.push(r);
+        }
+        if st.extras {
+            rows.push(vec![("int", 0.0), ("int", 1.0)]);
+            rows.push(vec![("int", 1.0), ("int", 2.0)]);
+        }
+        for r in rows {
+            if ascii {
+                let line: Vec<String> = r
+                    .iter()
+                    .map(|&(ty, v)| {
+                        if ty.starts_with("float") || ty == "double" {
+                            format!("{v:?}")
+                        } else {
+                            format!("{}", v as i64)
+                        }
+                    })
+                    .collect();
+                out.extend_from_slice(line.join(" ").as_bytes());
+                out.push(b'\n');
+            } else {
+                for (ty, v) in r {
+                    put(&mut out, ty, v, big);
+                }
+            }
+        }
+        out
+    }
+
+    fn style_strategy() -> impl Strategy<Value = Style> {
+        (
+            0u8..3,
+            prop::sample::select(&["float", "double", "float32", "float64"][..]),
+            prop::sample::select(&["uchar", "uint8", "int", "ushort"][..]),
+            prop::sample::select(&["int", "uint", "int32", "uint32"][..]),
+            any::<bool>(),
+        )
+            .prop_map(|(format, coord, count, index, extras)| Style {
+                format,
+                coord,
+                count,
+                index,
+                extras,
+            })
+    }
+
+    fn style(format: u8) -> Style {
+        Style {
+            format,
+            coord: "float",
+            count: "uchar",
+            index: "int",
+            extras: true,
+        }
+    }
+
+    fn square() -> PolygonSoup {
+        let mut s = PolygonSoup {
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.5],
+            ],
+            ..PolygonSoup::default()
+        };
+        s.push_face(&[0, 1, 2, 3]);
+        s.push_face(&[3, 2, 1]);
+        s
+    }
+
+    #[test]
+    fn ascii_and_both_binary_byte_orders() {
+        for format in 0..3 {
+            let s = parse(&write_ply(&square(), &style(format))).unwrap();
+            assert_eq!(s, square(), "format {format}");
+        }
+    }
+
+    #[test]
+    fn hand_written_ascii_with_crlf_and_vertex_index() {
+        let text = "ply\r\nformat ascii 1.0\r\ncomment made by hand\r\n\
+            element vertex 3\r\nproperty float32 x\r\nproperty float32 y\r\nproperty float32 z\r\n\
+            element face 1\r\nproperty list uint8 int32 vertex_index\r\nend_header\r\n\
+            0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n";
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(faces(&s), vec![vec![0, 1, 2]]);
+        assert_eq!(s.positions[2], [0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn hand_written_big_endian_with_integer_coordinates() {
+        let mut b = b"ply\nformat binary_big_endian 1.0\nelement vertex 3\n\
+            property short x\nproperty short y\nproperty short z\nelement face 1\n\
+            property list uchar ushort vertex_indices\nend_header\n"
+            .to_vec();
+        for v in [[0i16, 0, 0], [-2, 0, 0], [0, 300, 0]] {
+            for c in v {
+                b.extend_from_slice(&c.to_be_bytes());
+            }
+        }
+        b.push(3);
+        for i in [0u16, 1, 2] {
+            b.extend_from_slice(&i.to_be_bytes());
+        }
+        let s = parse(&b).unwrap();
+        assert_eq!(
+            s.positions,
+            vec![[0.0; 3], [-2.0, 0.0, 0.0], [0.0, 300.0, 0.0]]
+        );
+        assert_eq!(faces(&s), vec![vec![0, 1, 2]]);
+    }
+
+    #[test]
+    fn faces_before_vertices() {
+        let text = "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n\
+            element vertex 3\nproperty double x\nproperty double y\nproperty double z\nend_header\n\
+            3 2 1 0\n0 0 0\n1 0 0\n0 1 0\n";
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(faces(&s), vec![vec![2, 1, 0]]);
+        assert_eq!(s.positions.len(), 3);
+    }
+
+    /// The binary little-endian square: header length, and where vertex 1's y and
+    /// face 0's list are (float coordinates, no extras).
+    fn plain_binary() -> (Vec<u8>, usize) {
+        let st = Style {
+            extras: false,
+            ..style(1)
+        };
+        let b = write_ply(&square(), &st);
+        let body = b.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        (b, body)
+    }
+
+    #[test]
+    fn binary_errors_give_byte_offsets() {
+        let (b, body) = plain_binary();
+        let mut nan = b.clone();
+        let y1 = body + 12 + 4;
+        nan[y1..y1 + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        let e = parse(&nan).unwrap_err();
+        assert_eq!(e.location, Location::Byte(y1 as u64), "{e}");
+        assert!(e.message.contains("not finite"), "{e}");
+
+        // Face 0: count at body + 48, then its corners (int32).
+        let f0 = body + 4 * 12;
+        let mut oob = b.clone();
+        oob[f0 + 1 + 8..f0 + 1 + 12].copy_from_slice(&4i32.to_le_bytes());
+        let e = parse(&oob).unwrap_err();
+        assert_eq!(e.location, Location::Byte((f0 + 9) as u64), "{e}");
+        assert!(e.message.contains("vertex 4"), "{e}");
+        oob[f0 + 9..f0 + 13].copy_from_slice(&(-1i32).to_le_bytes());
+        assert_eq!(
+            parse(&oob).unwrap_err().location,
+            Location::Byte((f0 + 9) as u64)
+        );
+
+        let mut two = b.clone();
+        two[f0] = 2;
+        let e = parse(&two).unwrap_err();
+        assert_eq!(e.location, Location::Byte(f0 as u64), "{e}");
+        assert!(e.message.contains("2 corners"), "{e}");
+
+        let cut = &b[..b.len() - 3];
+        let e = parse(cut).unwrap_err();
+        assert_eq!(e.location, Location::Byte((b.len() - 4) as u64), "{e}");
+        assert!(e.message.contains("truncated"), "{e}");
+    }
+
+    #[test]
+    fn ascii_body_errors_name_their_line() {
+        let text = String::from_utf8(write_ply(
+            &square(),
+            &Style {
+                extras: false,
+                ..style(0)
+            },
+        ))
+        .unwrap();
+        // 10 header lines; vertices on lines 11-14, faces on 15-16.
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        lines[11] = "1.0 inf 0.0".into();
+        let e = parse(lines.join("\n").as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(12), "{e}");
+        assert!(e.message.contains("not finite"), "{e}");
+        lines[11] = "1.0 0.0 0.0".into();
+        lines[15] = "3 3 2 9".into();
+        let e = parse(lines.join("\n").as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(16), "{e}");
+        assert!(e.message.contains("vertex 9"), "{e}");
+        lines[15] = "2 3 2".into();
+        let e = parse(lines.join("\n").as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(16), "{e}");
+        lines[15] = "3 3 2.5 1".into();
+        let e = parse(lines.join("\n").as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(16), "{e}");
+        assert!(e.message.contains("'2.5'"), "{e}");
+        lines[15] = "3 3 2".into();
+        let e = parse(lines.join("\n").as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(17), "{e}");
+        assert!(e.message.contains("truncated"), "{e}");
+        let mut bytes = text.clone().into_bytes();
+        bytes[text.find("0.0 1.0 0.5").unwrap()] = 0xfe;
+        let e = parse(&bytes).unwrap_err();
+        assert_eq!(e.location, Location::Line(14), "{e}");
+    }
+
+    #[test]
+    fn huge_declared_counts_fail_fast() {
+        for format in ["ascii", "binary_little_endian"] {
+            let text = format!(
+                "ply\nformat {format} 1.0\nelement vertex 300000000000\nproperty float x\n\
+                 property float y\nproperty float z\nelement face 1\n\
+                 property list uchar int vertex_indices\nend_header\n0 0 0\n"
+            );
+            let e = parse(text.as_bytes()).unwrap_err();
+            assert_eq!(e.location, Location::Line(3), "{format}: {e}");
+        }
+        // Multiplication overflow is an error, not a wrap-around.
+        let text = "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\n\
+            property float y\nproperty float z\nelement face 18446744073709551615\n\
+            property list uchar int vertex_indices\nproperty double a\nend_header\n";
+        assert_eq!(
+            parse(text.as_bytes()).unwrap_err().location,
+            Location::Line(7)
+        );
+        // A property-less element with a huge count costs nothing to read past.
+        let (b, body) = plain_binary();
+        let mut big = b[..body - 11].to_vec();
+        big.extend_from_slice(b"element nothing 18446744073709551615\nend_header\n");
+        big.extend_from_slice(&b[body..]);
+        assert_eq!(parse(&big).unwrap(), square());
+    }
+
+    #[test]
+    fn header_errors_name_their_line() {
+        let ok = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+            property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+            0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        assert!(parse(ok.as_bytes()).is_ok());
+        let cases = [
+            ("ply\n", "plyx\n", 1),
+            ("format ascii 1.0", "format binary_middle_endian 1.0", 2),
+            ("element vertex 3", "element vertex -3", 3),
+            ("property float x", "property quad x", 4),
+            ("property float x", "property float", 4),
+            ("property float x", "propertee float x", 4),
+            ("property float z", "property float w", 3),
+            ("vertex_indices", "vertex_ids", 7),
+            ("list uchar int", "list float int", 8),
+            ("element face 1", "element facet 1", 9),
+            ("element vertex 3", "element vertex 4294967296", 3),
+            ("format ascii 1.0\n", "", 8),
+            ("end_header\n", "", 9),
+        ];
+        for (from, to, line) in cases {
+            let bad = ok.replacen(from, to, 1);
+            let e = parse(bad.as_bytes()).unwrap_err();
+            assert_eq!(e.location, Location::Line(line), "{to:?}: {e}");
+        }
+        assert_eq!(parse(b"").unwrap_err().location, Location::File);
+        assert_eq!(
+            parse(b"ply\nformat ascii 1.0\n\xff\n")
+                .unwrap_err()
+                .location,
+            Location::Line(3)
+        );
+        let no_faces = ok
+            .replace("element face 1", "element face 0")
+            .replace("3 0 1 2\n", "");
+        assert_eq!(
+            parse(no_faces.as_bytes()).unwrap_err().location,
+            Location::File
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn soups_round_trip(s in soup_strategy(), st in style_strategy()) {
+            let bytes = write_ply(&s, &st);
+            let mut want = s.clone();
+            // ASCII keeps the written digits; binary float32 rounds to f32.
+            if st.format % 3 != 0 && matches!(st.coord, "float" | "float32") {
+                for p in want.positions.iter_mut().flatten() {
+                    *p = f64::from(*p as f32);
+                }
+                // f32 overflow to infinity is refused by the parser.
+                if want.positions.iter().flatten().any(|v| !v.is_finite()) {
+                    prop_assert!(parse(&bytes).is_err());
+                    return Ok(());
+                }
+            }
+            let back = parse(&bytes).map_err(|e| TestCaseError::fail(format!("{e} {st:?}")))?;
+            prop_assert_eq!(back, want);
+        }
+
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+            let _ = parse(&bytes);
+        }
+
+        #[test]
+        fn mutated_files_never_panic(
+            st in style_strategy(),
+            edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
+            cut in any::<prop::sample::Index>(),
+        ) {
+            let mut b = write_ply(&square(), &st);
+            for (i, v) in edits {
+                let at = i.index(b.len());
+                b[at] = v;
+            }
+            b.truncate(cut.index(b.len() + 1).max(1));
+            if let Ok(s) = parse(&b) {
+                let n = s.positions.len() as u32;
+                prop_assert!(s.indices.iter().all(|&i| i < n));
+                prop_assert!(s.positions.iter().flatten().all(|v| v.is_finite()));
+            }
+        }
+
+        #[test]
+        fn ply_like_text_never_panics(text in tokenish(&[
+            "ply\n", "format ascii 1.0\n", "format binary_big_endian 1.0\n", "element vertex",
+            "element face", "property float x\n", "property float y\n", "property float z\n",
+            "property list uchar int vertex_indices\n", "property list int int junk\n",
+            "end_header\n",
+        ])) {
+            let _ = parse(text.as_bytes());
+        }
     }
 }

@@ -158,7 +158,9 @@ fn ascii(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
                 Some((n, t)) => {
                     return Err(ParseError::new(
                         Location::Line(n),
-                        format!("expected 'solid' or the end of the file after 'endsolid', found '{t}'"),
+                        format!(
+                            "expected 'solid' or the end of the file after 'endsolid', found '{t}'"
+                        ),
                     ));
                 }
             }
@@ -234,5 +236,242 @@ fn expect<'a>(toks: &mut Tokens<'a>, word: &str) -> Result<(usize, &'a str), Par
             Location::Line(toks.end_line()),
             format!("file ends where '{word}' was expected (truncated?)"),
         )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::fmt::Write as _;
+
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::mesh::off::tests::tokenish;
+
+    fn faces(s: &PolygonSoup) -> Vec<Vec<u32>> {
+        s.faces().map(<[u32]>::to_vec).collect()
+    }
+
+    /// A binary STL of `tris` (corner coordinates), with the given 80-byte header start.
+    fn binary_stl(header: &[u8], tris: &[[[f32; 3]; 3]]) -> Vec<u8> {
+        let mut b = header.to_vec();
+        b.resize(80, b' ');
+        b.extend_from_slice(&(tris.len() as u32).to_le_bytes());
+        for t in tris {
+            b.extend_from_slice(&[0u8; 12]);
+            for c in t {
+                for v in c {
+                    b.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            b.extend_from_slice(&[0u8; 2]);
+        }
+        b
+    }
+
+    fn ascii_stl(tris: &[[[f64; 3]; 3]], upper: bool) -> String {
+        let mut s = String::from("solid test part\n");
+        for t in tris {
+            s.push_str("  facet normal 0 0 1\n    outer loop\n");
+            for c in t {
+                let _ = writeln!(s, "      vertex {:?} {:?} {:?}", c[0], c[1], c[2]);
+            }
+            s.push_str("    endloop\n  endfacet\n");
+        }
+        s.push_str("endsolid test part\n");
+        if upper { s.to_uppercase() } else { s }
+    }
+
+    const TRI: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]];
+
+    #[test]
+    fn ascii_facets_become_separate_corners() {
+        let text = ascii_stl(
+            &[
+                [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                [[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            ],
+            false,
+        );
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(s.positions.len(), 6);
+        assert_eq!(s.positions[4], [1.0, 1.0, 0.0]);
+        assert_eq!(faces(&s), vec![vec![0, 1, 2], vec![3, 4, 5]]);
+        let upper = ascii_stl(&[[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]], true);
+        assert_eq!(parse(upper.as_bytes()).unwrap().face_count(), 1);
+    }
+
+    #[test]
+    fn ascii_with_nan_normals_crlf_and_several_solids() {
+        let text = "solid a\r\nfacet normal nan nan nan\r\nouter loop\r\nvertex 0 0 0\r\n\
+            vertex 1 0 0\r\nvertex 0 1 0\r\nendloop\r\nendfacet\r\nendsolid a\r\n\
+            solid b\nfacet normal 0 0 1 outer loop vertex 0 0 1 vertex 1 0 1 vertex 0 1 1 \
+            endloop endfacet endsolid";
+        let s = parse(text.as_bytes()).unwrap();
+        assert_eq!(s.face_count(), 2);
+        assert_eq!(s.positions[5], [0.0, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn binary_little_endian_triangles() {
+        let b = binary_stl(b"exported by a CAD tool", &[TRI, TRI]);
+        let s = parse(&b).unwrap();
+        assert_eq!(s.positions.len(), 6);
+        assert_eq!(s.positions[5], [0.0, 1.0, 0.5]);
+        assert_eq!(faces(&s), vec![vec![0, 1, 2], vec![3, 4, 5]]);
+    }
+
+    #[test]
+    fn binary_whose_header_starts_with_solid() {
+        let b = binary_stl(b"solid part exported as binary", &[TRI]);
+        assert!(b.starts_with(b"solid"));
+        let s = parse(&b).unwrap();
+        assert_eq!(s.positions[2], [0.0, 1.0, 0.5]);
+        // Truncated, it is still recognised as binary (it is not text) and the
+        // error gives the file size.
+        let e = parse(&b[..b.len() - 7]).unwrap_err();
+        assert_eq!(e.location, Location::Byte(b.len() as u64 - 7), "{e}");
+        assert!(e.message.contains("truncated"), "{e}");
+    }
+
+    #[test]
+    fn binary_trailing_bytes_are_ignored() {
+        let mut b = binary_stl(b"padded", &[TRI]);
+        b.extend_from_slice(&[0u8; 10]);
+        assert_eq!(parse(&b).unwrap().face_count(), 1);
+    }
+
+    #[test]
+    fn binary_non_finite_coordinate_gives_its_byte_offset() {
+        let mut t = [TRI, TRI];
+        t[1][2][1] = f32::NAN;
+        let e = parse(&binary_stl(b"x", &t)).unwrap_err();
+        // Header 84, first triangle 50, normal 12, two corners 24, x 4.
+        assert_eq!(e.location, Location::Byte(84 + 50 + 12 + 24 + 4), "{e}");
+        t[1][2][1] = f32::INFINITY;
+        assert!(parse(&binary_stl(b"x", &t)).is_err());
+    }
+
+    #[test]
+    fn huge_declared_count_fails_fast() {
+        let mut b = binary_stl(b"x", &[TRI]);
+        b[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
+        let e = parse(&b).unwrap_err();
+        assert_eq!(e.location, Location::Byte(b.len() as u64), "{e}");
+        assert!(e.message.contains("4294967295"), "{e}");
+    }
+
+    #[test]
+    fn too_short_empty_and_zero_triangles() {
+        assert_eq!(parse(b"").unwrap_err().location, Location::File);
+        assert_eq!(
+            parse(b"not an stl").unwrap_err().location,
+            Location::Byte(10)
+        );
+        let e = parse(&binary_stl(b"x", &[])).unwrap_err();
+        assert_eq!(e.location, Location::Byte(80), "{e}");
+        let e = parse(b"solid empty\nendsolid empty\n").unwrap_err();
+        assert_eq!(e.location, Location::File, "{e}");
+    }
+
+    #[test]
+    fn ascii_errors_name_their_line() {
+        let good = ascii_stl(&[[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]], false);
+        let lines: Vec<&str> = good.lines().collect();
+        let with = |n: usize, line: &str| {
+            let mut l = lines.clone();
+            l[n - 1] = line;
+            parse(l.join("\n").as_bytes()).unwrap_err()
+        };
+        let e = with(5, "      vertex 1 nan 0");
+        assert_eq!(e.location, Location::Line(5), "{e}");
+        assert!(e.message.contains("not finite"), "{e}");
+        let e = with(5, "      vertex 1 0");
+        assert_eq!(e.location, Location::Line(6), "{e}");
+        let e = with(3, "    outer ring");
+        assert_eq!(e.location, Location::Line(3), "{e}");
+        let e = with(6, "    endloop");
+        assert_eq!(e.location, Location::Line(6), "{e}");
+        assert!(e.message.contains("2 vertices"), "{e}");
+        let e = with(2, "  facet");
+        assert_eq!(e.location, Location::Line(3), "{e}");
+        // Truncated: the error names the line after the last one.
+        let cut = lines[..6].join("\n");
+        let e = parse(cut.as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(7), "{e}");
+        let no_end = lines[..8].join("\n");
+        let e = parse(no_end.as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(9), "{e}");
+        assert!(e.message.contains("endsolid"), "{e}");
+        let e = parse(format!("{good}garbage\n").as_bytes()).unwrap_err();
+        assert_eq!(e.location, Location::Line(10), "{e}");
+        let e = parse(b"solid x\nfacet normal 0 0 1\n\xff\n").unwrap_err();
+        assert_eq!(e.location, Location::Line(3), "{e}");
+    }
+
+    fn tri_strategy<T: Arbitrary + Copy + std::fmt::Debug + 'static>(
+        coord: impl Strategy<Value = T> + Clone + 'static,
+    ) -> impl Strategy<Value = Vec<[[T; 3]; 3]>> {
+        let corner = [coord.clone(), coord.clone(), coord];
+        prop::collection::vec([corner.clone(), corner.clone(), corner], 1..40)
+    }
+
+    fn expected(tris: &[[[f64; 3]; 3]]) -> PolygonSoup {
+        let mut s = PolygonSoup::default();
+        for (i, t) in tris.iter().enumerate() {
+            s.positions.extend_from_slice(t);
+            let f = (3 * i) as u32;
+            s.push_face(&[f, f + 1, f + 2]);
+        }
+        s
+    }
+
+    proptest! {
+        #[test]
+        fn binary_round_trips_in_f32(
+            tris in tri_strategy(any::<f32>().prop_filter("finite", |v| v.is_finite())),
+            solid in any::<bool>(),
+        ) {
+            let b = binary_stl(if solid { b"solid x" } else { b"binary" }, &tris);
+            let wide: Vec<[[f64; 3]; 3]> =
+                tris.iter().map(|t| t.map(|c| c.map(f64::from))).collect();
+            prop_assert_eq!(parse(&b).unwrap(), expected(&wide));
+        }
+
+        #[test]
+        fn ascii_round_trips_exactly(
+            tris in tri_strategy(any::<f64>().prop_filter("finite", |v| v.is_finite())),
+            upper in any::<bool>(),
+        ) {
+            let text = ascii_stl(&tris, upper);
+            prop_assert_eq!(parse(text.as_bytes()).unwrap(), expected(&tris));
+        }
+
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+            let _ = parse(&bytes);
+        }
+
+        #[test]
+        fn arbitrary_binary_bodies_never_panic(
+            count in any::<u32>(),
+            body in prop::collection::vec(any::<u8>(), 0..300),
+        ) {
+            let mut b = b"solid".to_vec();
+            b.resize(80, 0);
+            b.extend_from_slice(&count.to_le_bytes());
+            b.extend_from_slice(&body);
+            let _ = parse(&b);
+        }
+
+        #[test]
+        fn stl_like_text_never_panics(text in tokenish(&[
+            "solid", "facet", "normal", "outer", "loop", "vertex", "endloop", "endfacet",
+            "endsolid", "solid x\n", "facet normal 0 0 1 outer loop\n", "vertex 0 0 0\n",
+        ])) {
+            if let Ok(s) = parse(text.as_bytes()) {
+                prop_assert_eq!(s.indices.len(), s.positions.len());
+            }
+        }
     }
 }
