@@ -234,15 +234,17 @@ fn truncated(lines: &Lines<'_>, what: &str, read: u64, declared: u64) -> ParseEr
 
 /// Checks that `bytes` are UTF-8; the error names the line of the first bad byte
 /// (`bytes` start on line `lines_before + 1`).
+/// A leading byte-order mark is dropped.
 pub(super) fn utf8_text(bytes: &[u8], lines_before: usize) -> Result<&str, ParseError> {
-    std::str::from_utf8(bytes).map_err(|e| {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
         let good = bytes.get(..e.valid_up_to()).unwrap_or(&[]);
         let line = lines_before + 1 + good.iter().filter(|&&b| b == b'\n').count();
         ParseError::new(
             Location::Line(line),
             "text is not valid UTF-8 (a binary file, or another text encoding?)",
         )
-    })
+    })?;
+    Ok(text.strip_prefix('\u{feff}').unwrap_or(text))
 }
 
 /// Lines of a text with their 1-based numbers; `\r\n` endings are accepted.
@@ -581,6 +583,12 @@ pub(super) mod tests {
         assert!(e.message.contains("UTF-8"), "{e}");
         bytes.truncate(4);
         assert!(parse(&bytes).is_err());
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_accepted() {
+        let s = parse("\u{feff}OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n".as_bytes()).unwrap();
+        assert_eq!(s.face_count(), 1);
     }
 
     #[test]

@@ -197,7 +197,7 @@ fn header(bytes: &[u8]) -> Result<Header<'_>, ParseError> {
         let at = Location::Line(no);
         let mut t = line.split_ascii_whitespace();
         if no == 1 {
-            if line.trim_ascii() != "ply" {
+            if line.strip_prefix('\u{feff}').unwrap_or(line).trim_ascii() != "ply" {
                 return Err(ParseError::new(
                     at,
                     "not a PLY file: the first line must be 'ply'",
@@ -858,6 +858,13 @@ mod tests {
             vec![[0.0; 3], [-2.0, 0.0, 0.0], [0.0, 300.0, 0.0]]
         );
         assert_eq!(faces(&s), vec![vec![0, 1, 2]]);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_accepted() {
+        let mut b = "\u{feff}".as_bytes().to_vec();
+        b.extend(write_ply(&square(), &style(2)));
+        assert_eq!(parse(&b).unwrap(), square());
     }
 
     #[test]

@@ -21,18 +21,27 @@ pub(crate) fn parse(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
         return Err(ParseError::new(Location::File, "file is empty"));
     }
     let declared = declared_triangles(bytes);
-    let exact_binary = declared.is_some_and(|n| binary_size(n) == Some(bytes.len() as u64));
+    if declared.is_some_and(|n| binary_size(n) == Some(bytes.len() as u64)) {
+        return binary(bytes, declared);
+    }
     let starts_solid = bytes
+        .strip_prefix(BOM)
+        .unwrap_or(bytes)
         .trim_ascii_start()
         .get(..5)
         .is_some_and(|w| w.eq_ignore_ascii_case(b"solid"));
-    let looks_text = !bytes.contains(&0) && std::str::from_utf8(bytes).is_ok();
-    if exact_binary || !(starts_solid && (looks_text || declared.is_none())) {
-        binary(bytes, declared)
-    } else {
+    // A binary file whose header says "solid" but whose size is off is still
+    // binary (and its size is what is wrong): binary data is not text.
+    let binary_data =
+        || declared.is_some() && (bytes.contains(&0) || std::str::from_utf8(bytes).is_err());
+    if starts_solid && !binary_data() {
         ascii(bytes)
+    } else {
+        binary(bytes, declared)
     }
 }
+
+const BOM: &[u8] = "\u{feff}".as_bytes();
 
 /// The triangle count a binary header declares, if the file is long enough to have one.
 fn declared_triangles(bytes: &[u8]) -> Option<u32> {
@@ -310,6 +319,15 @@ mod tests {
         let s = parse(text.as_bytes()).unwrap();
         assert_eq!(s.face_count(), 2);
         assert_eq!(s.positions[5], [0.0, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn ascii_with_a_byte_order_mark() {
+        let text = format!(
+            "\u{feff}{}",
+            ascii_stl(&[[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]], false)
+        );
+        assert_eq!(parse(text.as_bytes()).unwrap().face_count(), 1);
     }
 
     #[test]
