@@ -187,11 +187,9 @@ impl TriMesh {
     /// The axis-aligned bounding box, or `None` for a mesh with no vertices.
     pub fn bbox(&self) -> Option<(Point3<f64>, Point3<f64>)> {
         let first = *self.vertices.first()?;
-        Some(
-            self.vertices
-                .iter()
-                .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
-        )
+        Some(self.vertices.iter().fold((first, first), |(lo, hi), p| {
+            (lo.inf(p), hi.sup(p))
+        }))
     }
 
     /// Total surface area.
@@ -324,13 +322,9 @@ fn scale_factor(name: &str, tri: &TriMesh, scale: Scale) -> Result<f64, MeshErro
         Scale::Factor(f) => f,
         Scale::LongestSideM(target) => {
             if !(target.is_finite() && target > 0.0) {
-                return Err(invalid(format!(
-                    "longest side {target} m is not a positive length"
-                )));
+                return Err(invalid(format!("longest side {target} m is not a positive length")));
             }
-            let (lo, hi) = tri
-                .bbox()
-                .ok_or_else(|| invalid("mesh has no vertices".into()))?;
+            let (lo, hi) = tri.bbox().ok_or_else(|| invalid("mesh has no vertices".into()))?;
             let longest = (hi - lo).max();
             if longest <= 0.0 {
                 return Err(invalid("mesh has zero extent".into()));
@@ -339,9 +333,7 @@ fn scale_factor(name: &str, tri: &TriMesh, scale: Scale) -> Result<f64, MeshErro
         }
     };
     if !(factor.is_finite() && factor > 0.0) {
-        return Err(invalid(format!(
-            "factor {factor} is not a positive finite number"
-        )));
+        return Err(invalid(format!("factor {factor} is not a positive finite number")));
     }
     Ok(factor)
 }
