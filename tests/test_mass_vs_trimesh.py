@@ -79,6 +79,13 @@ def test_shared_meshes_match_trimesh_or_are_physical(path: Path, meshes_dir: Pat
     if closed_both and s["mass_method"] == "exact":
         assert_same_mass(ours, ref, str(path))
         return
+    if closed_both:
+        # Closed shells that cross each other: trimesh sums them (double counting
+        # the overlap); the solid is their union, between the largest shell and the sum.
+        shells = ref.split(only_watertight=False)
+        largest = max(abs(p.volume) for p in shells)
+        total = sum(abs(p.volume) for p in shells)
+        assert 0.97 * largest <= s["volume_m3"] <= 1.01 * total, (path, largest, s["volume_m3"], total)
     # No exact answer exists: the robust method must be physical and say so.
     assert s["mass_method"] != "exact" or s["watertight"], path
     if s["mass_method"] != "exact":

@@ -59,8 +59,11 @@ pub struct RepairReport {
     pub welded_vertices: usize,
     /// Vertices no triangle used, removed.
     pub unreferenced_vertices_dropped: usize,
-    /// Triangles with a repeated corner or (almost) zero area, removed.
+    /// Triangles with a repeated corner (after welding), removed.
     pub degenerate_faces_dropped: usize,
+    /// Triangles with distinct corners but (almost) zero area, kept: they carry the
+    /// surface's connectivity across T-junctions and add nothing to area or volume.
+    pub zero_area_faces: usize,
     /// Triangles with the same three corners as an earlier one, removed.
     pub duplicate_faces_dropped: usize,
     /// Edges used by one triangle only (holes).
@@ -114,7 +117,7 @@ pub(crate) fn repair(name: &str, tri: TriMesh) -> Result<(TriMesh, RepairReport)
     report.welded_vertices = tri.vertices.len() - vertices.len();
 
     let min_area2 = DEGENERATE_AREA_REL * diagonal * diagonal;
-    let mut seen: HashMap<[u32; 3], (), Fx> =
+    let mut seen: HashMap<[u32; 3], (u32, bool), Fx> =
         HashMap::with_capacity_and_hasher(tri.triangles.len(), Fx::default());
     let mut triangles = Vec::with_capacity(tri.triangles.len());
     for t in &tri.triangles {
@@ -129,18 +132,29 @@ pub(crate) fn repair(name: &str, tri: TriMesh) -> Result<(TriMesh, RepairReport)
             vertices[c as usize],
         );
         if (pb - pa).cross(&(pc - pa)).norm() <= min_area2 {
-            report.degenerate_faces_dropped += 1;
-            continue;
+            report.zero_area_faces += 1;
         }
+        // The same corners twice: wound alike, one is a copy; wound oppositely,
+        // the two are a zero-thickness sheet that bounds nothing, so both go.
         let mut key = [a, b, c];
         key.sort_unstable();
-        if seen.insert(key, ()).is_some() {
-            report.duplicate_faces_dropped += 1;
-            continue;
+        let even = cyclic_order_is_even([a, b, c]);
+        match seen.get(&key).copied() {
+            Some((slot, parity)) if parity == even || triangles[slot as usize] == [u32::MAX; 3] => {
+                report.duplicate_faces_dropped += 1;
+            }
+            Some((slot, _)) => {
+                triangles[slot as usize] = [u32::MAX; 3];
+                report.duplicate_faces_dropped += 2;
+            }
+            None => {
+                seen.insert(key, (triangles.len() as u32, even));
+                triangles.push([a, b, c]);
+            }
         }
-        triangles.push([a, b, c]);
     }
-    if triangles.is_empty() {
+    triangles.retain(|t| t[0] != u32::MAX);
+    if triangles.is_empty() || report.zero_area_faces == triangles.len() {
         return Err(empty("every face is degenerate"));
     }
     let (vertices, triangles, dropped) = compact(vertices, triangles);
@@ -154,6 +168,19 @@ pub(crate) fn repair(name: &str, tri: TriMesh) -> Result<(TriMesh, RepairReport)
     nest(&mut mesh, &mut report);
     summarise(&mut report);
     Ok((mesh, report))
+}
+
+/// Whether `[a, b, c]` (distinct) is an even permutation of its sorted order.
+fn cyclic_order_is_even([a, b, c]: [u32; 3]) -> bool {
+    // Rotate the smallest to the front; the rest must then ascend.
+    let (x, y) = if a < b && a < c {
+        (b, c)
+    } else if b < c {
+        (c, a)
+    } else {
+        (a, b)
+    };
+    x < y
 }
 
 /// Merges vertices closer than `tol`; returns the kept positions and the old -> new map.
@@ -281,7 +308,6 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
     let mut links: Vec<[(u32, bool); 3]> = vec![[(u32::MAX, false); 3]; n];
     let mut link_count = vec![0u8; n];
     let mut union = UnionFind::new(n);
-    let mut open_triangle = vec![false; n];
     let mut group = 0;
     while group < edges.len() {
         let mut end = group + 1;
@@ -290,10 +316,7 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
         }
         let members = &edges[group..end];
         match members {
-            [_] => {
-                report.boundary_edges += 1;
-                open_triangle[members[0].triangle as usize] = true;
-            }
+            [_] => report.boundary_edges += 1,
             [a, b] => {
                 let same = a.forward == b.forward;
                 for (x, y) in [(a, b), (b, a)] {
@@ -305,13 +328,10 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
                 }
                 union.join(a.triangle, b.triangle);
             }
-            _ => {
-                report.non_manifold_edges += 1;
-                for m in members {
-                    open_triangle[m.triangle as usize] = true;
-                    union.join(members[0].triangle, m.triangle);
-                }
-            }
+            // Where more than two faces meet (shells touching along an edge), the
+            // edge joins nothing: each face's own shell decides below whether its
+            // uses of the edge balance.
+            _ => report.non_manifold_edges += 1,
         }
         group = end;
     }
@@ -381,15 +401,13 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
     let mut first = 0;
     for s in 0..shell_count {
         let mut count = 0;
-        let mut closed = orientable[s];
         while first + count < n && shell_of[order[first + count]] == s {
-            closed &= !open_triangle[order[first + count]];
             count += 1;
         }
         shells.push(Shell {
             first_triangle: first,
             triangles: count,
-            closed,
+            closed: orientable[s],
             orientable: orientable[s],
             signed_volume: 0.0,
             inside_of: None,
@@ -398,6 +416,38 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
             cavity: false,
         });
         first += count;
+    }
+
+    // A shell is closed when, after orientation, each edge it uses is traversed as
+    // often forward as backward by its own faces: then it bounds a volume and the
+    // divergence theorem is exact on it.
+    let mut shell_id = vec![0usize; n];
+    for (s, shell) in shells.iter().enumerate() {
+        shell_id[shell.first_triangle..shell.first_triangle + shell.triangles].fill(s);
+    }
+    let edges = half_edges(&mesh.triangles);
+    let mut balance: Vec<(usize, i32)> = Vec::new();
+    let mut group = 0;
+    while group < edges.len() {
+        let mut end = group + 1;
+        while end < edges.len() && edges[end].key == edges[group].key {
+            end += 1;
+        }
+        balance.clear();
+        for e in &edges[group..end] {
+            let s = shell_id[e.triangle as usize];
+            let d = if e.forward { 1 } else { -1 };
+            match balance.iter_mut().find(|(b, _)| *b == s) {
+                Some(entry) => entry.1 += d,
+                None => balance.push((s, d)),
+            }
+        }
+        for &(s, b) in &balance {
+            if b != 0 {
+                shells[s].closed = false;
+            }
+        }
+        group = end;
     }
 
     // Outward: a shell enclosing negative volume is inside out. Open shells are
@@ -948,6 +998,22 @@ mod tests {
                 .iter()
                 .all(|s| !s.overlaps_another && s.inside_of.is_none())
         );
+    }
+
+    #[test]
+    fn opposite_twins_both_go_and_parity_is_right() {
+        assert!(cyclic_order_is_even([1, 2, 3]) && cyclic_order_is_even([2, 3, 1]) && cyclic_order_is_even([3, 1, 2]));
+        assert!(!cyclic_order_is_even([1, 3, 2]) && !cyclic_order_is_even([3, 2, 1]) && !cyclic_order_is_even([2, 1, 3]));
+        let mut cube = split_cube();
+        // A sheet: one face and its reverse, dangling off the cube.
+        let n = cube.vertices.len() as u32;
+        cube.vertices.extend([Point3::new(2., 0., 0.), Point3::new(3., 0., 0.), Point3::new(2., 1., 0.)]);
+        cube.triangles.push([n, n + 1, n + 2]);
+        cube.triangles.push([n, n + 2, n + 1]);
+        let (_, report) = repair("sheet", cube).unwrap();
+        assert_eq!(report.duplicate_faces_dropped, 2);
+        assert!(report.watertight);
+        assert_eq!(report.shells.len(), 1);
     }
 
     #[test]
