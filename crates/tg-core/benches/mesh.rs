@@ -7,11 +7,12 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use tg_core::mass::mass_properties;
 use tg_core::mesh::{Mesh, Scale};
 
-/// A closed UV sphere as OFF text, with about `2 * rings * segments` triangles.
+/// A closed UV sphere as OFF text (quads between the polar triangle fans), with
+/// `2 * segments * (rings - 1)` triangles once the quads are split.
 fn sphere_off(rings: usize, segments: usize) -> String {
     let mut out = String::from("OFF\n");
     let vertices = 2 + (rings - 1) * segments;
-    let faces = 2 * segments * (rings - 1);
+    let faces = 2 * segments + (rings - 2) * segments;
     writeln!(out, "{vertices} {faces} 0").ok();
     writeln!(out, "0 0 1").ok();
     for r in 1..rings {
@@ -65,8 +66,9 @@ fn bench_mesh(c: &mut Criterion) {
     std::fs::create_dir_all(&dir).ok();
     let path = dir.join("sphere100k.off");
     std::fs::write(&path, &text).ok();
-    let mesh = Mesh::load(&path, Scale::Factor(1.0)).ok();
-    let triangles = mesh.map_or(0, |m| m.tri.triangles.len());
+    let mesh = Mesh::load(&path, Scale::Factor(1.0)).expect("the benchmark sphere loads");
+    assert!(mesh.report.watertight);
+    let triangles = mesh.tri.triangles.len();
     let mut group = c.benchmark_group(format!("mesh_pipeline_{triangles}_triangles"));
     group.sample_size(20);
     group.bench_function("load_weld_validate_mass_off", |b| {

@@ -295,7 +295,7 @@ fn half_edges(triangles: &[[u32; 3]]) -> Vec<HalfEdge> {
             });
         }
     }
-    edges.sort_unstable_by_key(|e| (e.key, e.triangle));
+    edges.sort_unstable_by_key(|e| e.key);
     edges
 }
 
@@ -392,40 +392,10 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
         }
     }
 
-    // Reorder triangles by shell (stable within a shell).
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by_key(|&t| shell_of[t]);
-    let triangles: Vec<[u32; 3]> = order.iter().map(|&t| mesh.triangles[t]).collect();
-    mesh.triangles = triangles;
-    let mut shells = Vec::with_capacity(shell_count);
-    let mut first = 0;
-    for s in 0..shell_count {
-        let mut count = 0;
-        while first + count < n && shell_of[order[first + count]] == s {
-            count += 1;
-        }
-        shells.push(Shell {
-            first_triangle: first,
-            triangles: count,
-            closed: orientable[s],
-            orientable: orientable[s],
-            signed_volume: 0.0,
-            inside_of: None,
-            overlaps_another: false,
-            inward_in_file: false,
-            cavity: false,
-        });
-        first += count;
-    }
-
     // A shell is closed when, after orientation, each edge it uses is traversed as
     // often forward as backward by its own faces: then it bounds a volume and the
     // divergence theorem is exact on it.
-    let mut shell_id = vec![0usize; n];
-    for (s, shell) in shells.iter().enumerate() {
-        shell_id[shell.first_triangle..shell.first_triangle + shell.triangles].fill(s);
-    }
-    let edges = half_edges(&mesh.triangles);
+    let mut closed = orientable.clone();
     let mut balance: Vec<(usize, i32)> = Vec::new();
     let mut group = 0;
     while group < edges.len() {
@@ -435,8 +405,8 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
         }
         balance.clear();
         for e in &edges[group..end] {
-            let s = shell_id[e.triangle as usize];
-            let d = if e.forward { 1 } else { -1 };
+            let s = shell_of[e.triangle as usize];
+            let d = if e.forward ^ flip[e.triangle as usize] { 1 } else { -1 };
             match balance.iter_mut().find(|(b, _)| *b == s) {
                 Some(entry) => entry.1 += d,
                 None => balance.push((s, d)),
@@ -444,11 +414,40 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
         }
         for &(s, b) in &balance {
             if b != 0 {
-                shells[s].closed = false;
+                closed[s] = false;
             }
         }
         group = end;
     }
+
+    // Reorder triangles by shell, stable within a shell (a counting sort).
+    let mut starts = vec![0usize; shell_count + 1];
+    for &s in &shell_of {
+        starts[s + 1] += 1;
+    }
+    for s in 0..shell_count {
+        starts[s + 1] += starts[s];
+    }
+    let mut fill = starts.clone();
+    let mut triangles = vec![[0u32; 3]; n];
+    for (t, &s) in shell_of.iter().enumerate() {
+        triangles[fill[s]] = mesh.triangles[t];
+        fill[s] += 1;
+    }
+    mesh.triangles = triangles;
+    let mut shells: Vec<Shell> = (0..shell_count)
+        .map(|s| Shell {
+            first_triangle: starts[s],
+            triangles: starts[s + 1] - starts[s],
+            closed: closed[s],
+            orientable: orientable[s],
+            signed_volume: 0.0,
+            inside_of: None,
+            overlaps_another: false,
+            inward_in_file: false,
+            cavity: false,
+        })
+        .collect();
 
     // Outward: a shell enclosing negative volume is inside out. Open shells are
     // judged about their own centroid, which is the best an open surface allows.
@@ -768,13 +767,28 @@ impl Hasher for FxHasher {
     }
 
     fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(u64::from(b));
+        // Slices of integers (array keys) arrive as raw bytes: take 8 at a time.
+        let mut chunks = bytes.chunks_exact(8);
+        for chunk in &mut chunks {
+            let mut word = [0u8; 8];
+            word.copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let mut word = [0u8; 8];
+            word[..rest.len()].copy_from_slice(rest);
+            self.write_u64(u64::from_le_bytes(word));
         }
     }
 
     fn write_u32(&mut self, i: u32) {
         self.write_u64(u64::from(i));
+    }
+
+    fn write_u128(&mut self, i: u128) {
+        self.write_u64(i as u64);
+        self.write_u64((i >> 64) as u64);
     }
 
     fn write_i64(&mut self, i: i64) {
