@@ -1,1 +1,244 @@
-//! Placeholder (being written).
+//! The built-in procedural object set: 20 watertight, metric kitchen objects
+//! like the thesis' test objects (thesis figures 6.3-6.6), with a suggested
+//! train / validation / test split over disjoint objects (thesis 6.3).
+//!
+//! Every mesh is in metres, in its own object frame, with its bounding box
+//! centred at the origin. Frame convention, the same for all objects:
+//! - +x is the main axis: the symmetry axis of revolved objects pointing up
+//!   (bottles, glass, mug, pawn, cone tip at -x), or the handle-to-working-end
+//!   axis of tools (knives and swords toward the tip, hammers and axes toward
+//!   the head, spoons toward the bowl);
+//! - flat things lie in the xy-plane: blades and spatula faces face +-z, single
+//!   cutting edges point to -y, hammer and axe heads extend along y (the axe's
+//!   bit toward +y), the mug's handle is on +y.
+//!
+//! Each shell is a closed, consistently wound (counter-clockwise seen from
+//! outside) 2-manifold of sphere topology with no duplicate vertices. Objects
+//! made of several parts use separate shells that touch in a plane and share
+//! no volume (handle top against a flat head face, blade heel against a
+//! handle's front face), so mass properties may sum the shells.
+//! All geometry is computed from fixed parameters: building is deterministic.
+
+mod blades;
+mod build;
+mod misc;
+mod tools;
+mod utensils;
+mod vessels;
+
+#[cfg(test)]
+mod tests;
+
+pub use build::Built;
+
+use crate::mesh::TriMesh;
+
+/// Which learning set an object is suggested for (disjoint objects, thesis 6.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Training set.
+    Train,
+    /// Validation set.
+    Val,
+    /// Test set.
+    Test,
+}
+
+/// One built-in object of the catalogue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct ObjectSpec {
+    /// Unique name, also the file stem (`kitchen_knife`).
+    pub name: &'static str,
+    /// Coarse category shared across splits (`blade`, `tool`, `container`, `utensil`, `other`).
+    pub category: &'static str,
+    /// Suggested learning set.
+    pub split: Split,
+    /// What it is, its main dimensions and how many shells it has.
+    pub description: &'static str,
+}
+
+const fn spec(
+    name: &'static str,
+    category: &'static str,
+    split: Split,
+    description: &'static str,
+) -> ObjectSpec {
+    ObjectSpec {
+        name,
+        category,
+        split,
+        description,
+    }
+}
+
+use Split::{Test, Train, Val};
+
+// The split follows the spirit of thesis 6.3: ten training objects of varied
+// geometry; validation and test objects are different objects of the same
+// categories (every category appears in every split), the test set holding a
+// common bottle, an axe that resembles no training object, and a spatula.
+static CATALOGUE: [ObjectSpec; 20] = [
+    spec(
+        "meat_cleaver",
+        "blade",
+        Train,
+        "meat cleaver, 180 x 90 mm rectangular blade, 4 mm spine, 24 deg edge, 120 mm handle; 2 shells (blade, handle) touching at the heel plane",
+    ),
+    spec(
+        "dagger",
+        "blade",
+        Train,
+        "dagger, 180 mm double-edged diamond-section blade, 24 deg edges, guard, grip, pommel; 1 shell",
+    ),
+    spec(
+        "sword",
+        "blade",
+        Train,
+        "arming sword, 750 mm double-edged diamond-section blade, 20 deg edges, cross guard, grip, pommel, 0.95 m overall; 1 shell",
+    ),
+    spec(
+        "hammer",
+        "tool",
+        Train,
+        "cross-peen hammer, 285 mm handle, 108 mm head with chamfered face and peen; 2 shells (handle, head) touching at the head's underside",
+    ),
+    spec(
+        "screwdriver",
+        "tool",
+        Train,
+        "flat screwdriver, 100 mm fluted handle, 6 mm shaft, 6.2 mm flattened tip, 220 mm overall; 1 shell",
+    ),
+    spec(
+        "wine_bottle",
+        "container",
+        Train,
+        "0.75 l wine bottle, 295 mm tall, 75 mm across, punted bottom, closed (solid); 1 shell",
+    ),
+    spec(
+        "wine_glass",
+        "container",
+        Train,
+        "wine glass, 205 mm tall, hollow 84 mm bowl with 1.2 mm walls, stem and foot; 1 shell",
+    ),
+    spec(
+        "mug",
+        "container",
+        Train,
+        "mug, 95 mm tall, 82 mm across, hollow with a 7.5 mm floor, D handle; 2 shells (body, handle) with the handle's end faces on the body's +y facet plane",
+    ),
+    spec(
+        "spoon",
+        "utensil",
+        Train,
+        "table spoon, 190 mm, 42 x 62 mm bowl 8.5 mm deep, 1.6 mm thick; 1 shell",
+    ),
+    spec(
+        "ice_cream_cone",
+        "other",
+        Train,
+        "ice-cream cone, 115 mm waffle cone with one 64 mm scoop, 169 mm tall; 1 shell",
+    ),
+    spec(
+        "kitchen_knife",
+        "blade",
+        Val,
+        "chef's knife, 200 mm blade, 46 mm high, 2 mm spine, 20 deg edge, 125 mm handle; 2 shells (blade, handle) touching at the heel plane",
+    ),
+    spec(
+        "mallet",
+        "tool",
+        Val,
+        "club hammer, 260 mm handle, 100 x 45 x 45 mm block head; 2 shells (handle, head) touching at the head's underside",
+    ),
+    spec(
+        "beer_bottle",
+        "container",
+        Val,
+        "0.33 l long-neck beer bottle, 222 mm tall, 61 mm across, crown lip, closed (solid); 1 shell",
+    ),
+    spec(
+        "wooden_spoon",
+        "utensil",
+        Val,
+        "wooden spoon, 300 mm, 14 x 8 mm handle, 48 x 70 mm shallow bowl; 1 shell",
+    ),
+    spec(
+        "chess_pawn",
+        "other",
+        Val,
+        "Staunton chess pawn, 53 mm tall, 32 mm base; 1 shell",
+    ),
+    spec(
+        "paring_knife",
+        "blade",
+        Test,
+        "paring knife, 90 mm blade, 22 mm high, 1.6 mm spine, 18 deg edge, 100 mm handle; 2 shells (blade, handle) touching at the heel plane",
+    ),
+    spec(
+        "axe",
+        "tool",
+        Test,
+        "hatchet, 360 mm handle, 130 mm head with flared bit and a curved 24 deg edge; 2 shells (handle, head) touching at the head's underside",
+    ),
+    spec(
+        "water_bottle",
+        "container",
+        Test,
+        "0.5 l water bottle, 208 mm tall, 65 mm across, grip grooves, screw cap, closed (solid); 1 shell",
+    ),
+    spec(
+        "spatula",
+        "utensil",
+        Test,
+        "spatula (turner), 300 mm, 130 mm handle, cranked shank, 76 x 125 mm blade 2.2 mm thick; 1 shell",
+    ),
+    spec(
+        "ice_cream_double",
+        "other",
+        Test,
+        "ice-cream cone with two scoops (60 and 54 mm), 204 mm tall; 1 shell",
+    ),
+];
+
+/// All built-in objects, in a fixed order.
+pub fn catalogue() -> &'static [ObjectSpec] {
+    &CATALOGUE
+}
+
+/// The catalogue entry named `name`, if any.
+pub fn spec_of(name: &str) -> Option<&'static ObjectSpec> {
+    CATALOGUE.iter().find(|s| s.name == name)
+}
+
+/// Builds the built-in object `name` (metres, object frame); `None` for an unknown name.
+pub fn build(name: &str) -> Option<TriMesh> {
+    build_detailed(name).map(|b| b.mesh)
+}
+
+/// Builds `name` with its shells and cutting edges; `None` for an unknown name.
+pub fn build_detailed(name: &str) -> Option<Built> {
+    match name {
+        "kitchen_knife" => blades::kitchen_knife(),
+        "paring_knife" => blades::paring_knife(),
+        "meat_cleaver" => blades::meat_cleaver(),
+        "dagger" => blades::dagger(),
+        "sword" => blades::sword(),
+        "hammer" => tools::hammer(),
+        "mallet" => tools::mallet(),
+        "screwdriver" => tools::screwdriver(),
+        "axe" => tools::axe(),
+        "wine_bottle" => vessels::wine_bottle(),
+        "beer_bottle" => vessels::beer_bottle(),
+        "water_bottle" => vessels::water_bottle(),
+        "wine_glass" => vessels::wine_glass(),
+        "mug" => vessels::mug(),
+        "spoon" => utensils::spoon(),
+        "wooden_spoon" => utensils::wooden_spoon(),
+        "spatula" => utensils::spatula(),
+        "chess_pawn" => misc::chess_pawn(),
+        "ice_cream_cone" => misc::ice_cream_cone(),
+        "ice_cream_double" => misc::ice_cream_double(),
+        _ => None,
+    }
+}
