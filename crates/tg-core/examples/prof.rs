@@ -9,6 +9,12 @@ fn main() {
         let t2 = t.elapsed();
         let m = tg_core::mass::mass_properties(&mesh, 1000.0).unwrap();
         let t3 = t.elapsed();
-        println!("parse {:?} repair {:?} mass {:?} ({})", t1, t2 - t1, t3 - t2, m.volume_m3);
+        println!(
+            "parse {:?} repair {:?} mass {:?} ({})",
+            t1,
+            t2 - t1,
+            t3 - t2,
+            m.volume_m3
+        );
     }
 }

@@ -14,7 +14,9 @@ fn shared_meshes() -> Option<PathBuf> {
 }
 
 fn mesh_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     let mut entries: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
     entries.sort();
     for path in entries {
@@ -34,7 +36,11 @@ fn every_shared_mesh_loads_with_physical_mass_properties() {
     };
     let mut files = Vec::new();
     mesh_files(&dir, &mut files);
-    assert!(files.len() >= 20, "expected the PSB and scanned meshes in {}", dir.display());
+    assert!(
+        files.len() >= 20,
+        "expected the PSB and scanned meshes in {}",
+        dir.display()
+    );
     for path in &files {
         let scale = if path.extension().is_some_and(|e| e == "off") {
             // PSB models have no unit: the project scales them to a 0.3 m longest side here.
@@ -43,7 +49,8 @@ fn every_shared_mesh_loads_with_physical_mass_properties() {
             Scale::Factor(1.0)
         };
         let mesh = Mesh::load(path, scale).unwrap_or_else(|e| panic!("{e}"));
-        let m = mass_properties(&mesh, 1000.0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let m =
+            mass_properties(&mesh, 1000.0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let (lo, hi) = mesh.tri.bbox().unwrap();
         let r = &mesh.report;
         eprintln!(
@@ -64,18 +71,38 @@ fn every_shared_mesh_loads_with_physical_mass_properties() {
         );
         assert!(m.volume_m3 > 0.0 && m.mass_kg > 0.0, "{}", path.display());
         let hull_box = (hi - lo).product();
-        assert!(m.volume_m3 <= hull_box, "{}: volume above its bounding box", path.display());
+        assert!(
+            m.volume_m3 <= hull_box,
+            "{}: volume above its bounding box",
+            path.display()
+        );
         for k in 0..3 {
-            assert!(m.center_of_mass[k] >= lo[k] && m.center_of_mass[k] <= hi[k], "{}", path.display());
+            assert!(
+                m.center_of_mass[k] >= lo[k] && m.center_of_mass[k] <= hi[k],
+                "{}",
+                path.display()
+            );
         }
         let eig = m.inertia_kg_m2.symmetric_eigenvalues();
-        assert!(eig.iter().all(|&e| e > 0.0), "{}: inertia not positive definite", path.display());
+        assert!(
+            eig.iter().all(|&e| e > 0.0),
+            "{}: inertia not positive definite",
+            path.display()
+        );
         // Principal moments of a solid obey the triangle inequality.
         let (a, b, c) = (eig[0], eig[1], eig[2]);
-        assert!(a <= b + c + 1e-12 * (a + b + c) && b <= a + c + 1e-12 * (a + b + c) && c <= a + b + 1e-12 * (a + b + c));
+        assert!(
+            a <= b + c + 1e-12 * (a + b + c)
+                && b <= a + c + 1e-12 * (a + b + c)
+                && c <= a + b + 1e-12 * (a + b + c)
+        );
         assert!(m.max_radius_m > 0.0);
         if m.method != MassMethod::Exact {
-            assert!(!m.warnings.is_empty(), "{}: approximate without a warning", path.display());
+            assert!(
+                !m.warnings.is_empty(),
+                "{}: approximate without a warning",
+                path.display()
+            );
         }
     }
 }

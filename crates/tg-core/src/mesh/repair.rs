@@ -406,7 +406,11 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
         balance.clear();
         for e in &edges[group..end] {
             let s = shell_of[e.triangle as usize];
-            let d = if e.forward ^ flip[e.triangle as usize] { 1 } else { -1 };
+            let d = if e.forward ^ flip[e.triangle as usize] {
+                1
+            } else {
+                -1
+            };
             match balance.iter_mut().find(|(b, _)| *b == s) {
                 Some(entry) => entry.1 += d,
                 None => balance.push((s, d)),
@@ -1016,12 +1020,24 @@ mod tests {
 
     #[test]
     fn opposite_twins_both_go_and_parity_is_right() {
-        assert!(cyclic_order_is_even([1, 2, 3]) && cyclic_order_is_even([2, 3, 1]) && cyclic_order_is_even([3, 1, 2]));
-        assert!(!cyclic_order_is_even([1, 3, 2]) && !cyclic_order_is_even([3, 2, 1]) && !cyclic_order_is_even([2, 1, 3]));
+        assert!(
+            cyclic_order_is_even([1, 2, 3])
+                && cyclic_order_is_even([2, 3, 1])
+                && cyclic_order_is_even([3, 1, 2])
+        );
+        assert!(
+            !cyclic_order_is_even([1, 3, 2])
+                && !cyclic_order_is_even([3, 2, 1])
+                && !cyclic_order_is_even([2, 1, 3])
+        );
         let mut cube = split_cube();
         // A sheet: one face and its reverse, dangling off the cube.
         let n = cube.vertices.len() as u32;
-        cube.vertices.extend([Point3::new(2., 0., 0.), Point3::new(3., 0., 0.), Point3::new(2., 1., 0.)]);
+        cube.vertices.extend([
+            Point3::new(2., 0., 0.),
+            Point3::new(3., 0., 0.),
+            Point3::new(2., 1., 0.),
+        ]);
         cube.triangles.push([n, n + 1, n + 2]);
         cube.triangles.push([n, n + 2, n + 1]);
         let (_, report) = repair("sheet", cube).unwrap();
