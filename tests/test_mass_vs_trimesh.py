@@ -15,11 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import trimesh
-
 import tgrasp
-
-from .conftest import shared_meshes
+import trimesh
+from conftest import shared_meshes
 
 REL = 1e-6
 DENSITY = 1000.0
@@ -39,7 +37,7 @@ def reference(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
 
 
 def load_reference(path: Path) -> trimesh.Trimesh:
-    ref = trimesh.load(path, force="mesh", process=True)
+    ref = trimesh.load(path, force="mesh", process=True, skip_materials=True)
     # Texture seams split vertices; the geometry is what counts.
     ref.merge_vertices(merge_tex=True, merge_norm=True)
     ref.density = DENSITY

@@ -252,7 +252,7 @@ pub fn voxel_parity(
     let (lo, hi) = mesh.bbox().ok_or_else(no_volume)?;
     let extent = hi - lo;
     let longest = extent.max();
-    if !(longest > 0.0) {
+    if longest.is_nan() || longest <= 0.0 {
         return Err(no_volume());
     }
     let h = longest / resolution.max(1) as f64;

@@ -22,6 +22,7 @@ mod _native {
 
     /// The version of the Rust core the module was built from.
     #[pymodule_export]
+    #[expect(non_upper_case_globals, reason = "Python's dunder name")]
     const __version__: &str = env!("CARGO_PKG_VERSION");
 
     /// Vertices (V, 3) float64 metres, triangles (F, 3) uint32 and the summary as JSON.

@@ -1388,7 +1388,8 @@ mod tests {
 
     proptest! {
         #[test]
-        fn barrett_couplings_hold(spread in 0.0..PI, q in [0.0..2.4435f64, 0.0..2.4435, 0.0..2.4435]) {
+        // Flexion strictly below the 140 degree limit (2.44346 rad), where clamping starts.
+        fn barrett_couplings_hold(spread in 0.0..PI, q in [0.0..2.4434f64, 0.0..2.4434, 0.0..2.4434]) {
             let hand = barrett();
             let poses = hand.forward(&[spread, q[0], q[1], q[2]]).unwrap();
             let p = |n: &str| pose_of(&hand, &poses, n);

@@ -338,12 +338,13 @@ fn orient(mesh: &mut TriMesh, report: &mut RepairReport) {
 
     // Shells in order of their first triangle, so the result is deterministic.
     let mut shell_of_root: HashMap<u32, usize, Fx> = HashMap::default();
-    let mut shell_of = vec![0usize; n];
-    for t in 0..n {
-        let root = union.find(t as u32);
-        let next_id = shell_of_root.len();
-        shell_of[t] = *shell_of_root.entry(root).or_insert(next_id);
-    }
+    let shell_of: Vec<usize> = (0..n)
+        .map(|t| {
+            let root = union.find(t as u32);
+            let next_id = shell_of_root.len();
+            *shell_of_root.entry(root).or_insert(next_id)
+        })
+        .collect();
     let shell_count = shell_of_root.len();
 
     // Breadth-first propagation of a flip bit through manifold edges.
@@ -518,8 +519,19 @@ fn nest(mesh: &mut TriMesh, report: &mut RepairReport) {
         updates[*j].2 = true;
     }
     for (i, inner) in shells.iter().enumerate() {
-        // Surfaces that do not cross are nested or apart: one vertex tells which.
-        let probe = mesh.vertices[mesh.triangles[inner.first_triangle][0] as usize];
+        // Surfaces that do not cross are nested or apart; a point of one may still
+        // lie on the other where they touch (winding 1/2), so several probes are
+        // taken and the most decided one answers.
+        let step = (inner.triangles / 8).max(1);
+        let probes: Vec<Point3<f64>> = (0..inner.triangles)
+            .step_by(step)
+            .take(8)
+            .map(|k| {
+                let [a, b, c] =
+                    mesh.triangles[inner.first_triangle + k].map(|i| mesh.vertices[i as usize]);
+                Point3::from((a.coords + b.coords + c.coords) / 3.0)
+            })
+            .collect();
         for (j, outer) in shells.iter().enumerate() {
             if i == j || !outer.closed || !boxes_overlap(&boxes[i], &boxes[j]) {
                 continue;
@@ -528,8 +540,18 @@ fn nest(mesh: &mut TriMesh, report: &mut RepairReport) {
                 continue;
             }
             let range = outer.first_triangle..outer.first_triangle + outer.triangles;
+            let winding = probes
+                .iter()
+                .map(|p| winding_number(mesh, range.clone(), p))
+                .fold(0.5, |best: f64, w| {
+                    if (w - 0.5).abs() > (best - 0.5).abs() {
+                        w
+                    } else {
+                        best
+                    }
+                });
             // The innermost container is the smallest one.
-            if winding_number(mesh, range, &probe) > 0.5 && outer.signed_volume < updates[i].1 {
+            if winding > 0.5 && outer.signed_volume < updates[i].1 {
                 updates[i].0 = Some(j);
                 updates[i].1 = outer.signed_volume;
             }
