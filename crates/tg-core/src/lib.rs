@@ -5,10 +5,13 @@
 //! each item. See `DESIGN.md` of the project for the overall picture.
 
 pub mod curvature;
+pub mod lp;
 pub mod mass;
 pub mod mesh;
+pub mod metrics;
 pub mod objects;
 pub mod sample;
 pub mod stream;
+pub mod wrench;
 
 pub use mesh::{Mesh, MeshError, TriMesh};

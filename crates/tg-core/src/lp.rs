@@ -1,0 +1,1307 @@
+//! The one general grasp LP (thesis 5.3.3.2) on clarabel, and its three instances
+//! E_h (eq. 5.5), E_i (eq. 5.4) and U_tau (eq. 5.6).
+//!
+//! The thesis' program, for contacts `C_1 .. C_nc`, fixed external wrenches
+//! `W-bar_1 .. W-bar_k` and variable external wrenches `W_1 .. W_v`:
+//!
+//! ```text
+//! sum_j t_ij <= mu n_i,  t_ij >= 0,  0 <= n_i <= tau_N,  w_l >= 0,
+//! sum_i M_i [t_i1 .. t_i8 n_i]^T + sum_j W-bar_j + sum_l W_l w_l = 0,
+//! ```
+//!
+//! with a linear objective. For the 8-edge pyramid we use the equivalent edge-weight
+//! form: contact `i` gets 8 weights `lambda_ij >= 0` on the edge forces
+//! `n_i^ + mu d_j` (d_j the unit tangent at j 45 degrees), so `n_i = sum_j lambda_ij` and
+//! the tangential force is `mu n_i` times a point of the octagon spanned by the `d_j`.
+//! The thesis' `(t_i, n_i)` with `sum_j t_ij <= mu n_i` spans the same octagon (the
+//! octagon contains its centre), so both forms have the same feasible forces and the
+//! same optimum, with one variable and one row fewer per contact here (the scipy
+//! check in `tests/scipy_check.py` solves the thesis' form literally).
+//! For the exact cone ([`FrictionModel::Cone`]) contact `i` gets `(f_n, f_u, f_v)` with
+//! `|(f_u, f_v)| <= mu f_n` as a second-order cone.
+//!
+//! Units: forces N, torques N m about the centre of mass, object frame. The torque
+//! rows of the equilibrium are divided internally by a length (the largest contact
+//! distance from the centre of mass) for conditioning; that does not change the
+//! solution.
+//!
+//! A problem never panics or hangs: clarabel runs with an iteration and a time
+//! limit, and every solver status maps to an [`LpStatus`] and a value (thesis 5.3.5
+//! reports solver freezes on degenerate inputs).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
+    SupportedConeT, ZeroConeT,
+};
+use nalgebra::{Point3, Vector3};
+
+use crate::wrench::{
+    ContactFrame, ContactPoint, FrictionModel, PYRAMID_EDGES, Wrench, WrenchError, contact_frames,
+    force_wrench, torque_wrench, wrench_at,
+};
+
+/// Friction coefficients below this are treated as frictionless (normal force only).
+const MU_FRICTIONLESS: f64 = 1e-12;
+
+/// Relative tolerance of our own check of the equilibrium after a solve.
+const EQUILIBRIUM_TOL: f64 = 1e-6;
+
+/// Solver limits and tolerances for every grasp LP.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LpSettings {
+    /// Interior-point iteration limit (clarabel `max_iter`).
+    pub max_iter: u32,
+    /// Wall-clock limit per solve, seconds (clarabel `time_limit`).
+    pub time_limit_s: f64,
+    /// Feasibility and duality-gap tolerance (clarabel `tol_feas`, `tol_gap_abs`, `tol_gap_rel`).
+    pub tol: f64,
+}
+
+impl Default for LpSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 100,
+            time_limit_s: 0.25,
+            tol: 1e-8,
+        }
+    }
+}
+
+impl LpSettings {
+    /// The clarabel settings: quiet, limited, and allowing data updates (no presolve).
+    pub(crate) fn clarabel(&self) -> DefaultSettings<f64> {
+        let mut s = DefaultSettings::<f64>::default();
+        s.verbose = false;
+        s.max_iter = self.max_iter;
+        s.time_limit = if self.time_limit_s.is_finite() && self.time_limit_s > 0.0 {
+            self.time_limit_s
+        } else {
+            LpSettings::default().time_limit_s
+        };
+        let tol = if self.tol.is_finite() && self.tol > 0.0 {
+            self.tol
+        } else {
+            LpSettings::default().tol
+        };
+        s.tol_feas = tol;
+        s.tol_gap_abs = tol;
+        s.tol_gap_rel = tol;
+        // update_b (the six E_h problems share A) needs the original row structure.
+        s.presolve_enable = false;
+        s.input_sparse_dropzeros = false;
+        s.max_threads = 1;
+        s
+    }
+}
+
+/// Physical parameters of the LP metrics (issue 4: recorded with the data).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Physics {
+    /// Gravitational acceleration (m/s^2) for U_tau's weight.
+    pub gravity_m_s2: f64,
+    /// Per-contact normal force cap tau_N of U_tau (N; about a Barrett fingertip).
+    pub f_max_n: f64,
+    /// Angular deceleration at impact (rad/s^2): E_i's torque is I * alpha_impact.
+    pub alpha_impact_rad_s2: f64,
+    /// Friction cone model of every LP metric.
+    pub friction_model: FrictionModel,
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Self {
+            gravity_m_s2: 9.81,
+            f_max_n: 15.0,
+            alpha_impact_rad_s2: 1000.0,
+            friction_model: FrictionModel::Pyramid8,
+        }
+    }
+}
+
+/// Whether the objective is minimised or maximised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sense {
+    /// Minimise the objective.
+    Minimize,
+    /// Maximise the objective.
+    Maximize,
+}
+
+/// A linear objective over the LP's physical quantities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Objective {
+    /// Minimise or maximise.
+    pub sense: Sense,
+    /// Coefficient of every contact's normal force `n_i` (the thesis' `sum n_i` is 1).
+    pub normal_force: f64,
+    /// Coefficient of each variable wrench's weight `w_l`, in the order they were added.
+    pub variable: Vec<f64>,
+}
+
+impl Objective {
+    /// `minimize sum_i n_i` (thesis eqs. 5.4, 5.5).
+    pub fn min_normal_sum() -> Self {
+        Self {
+            sense: Sense::Minimize,
+            normal_force: 1.0,
+            variable: Vec::new(),
+        }
+    }
+
+    /// `maximize w_l` for variable wrench `l` of `count` (thesis eq. 5.6 with l = 0).
+    pub fn max_variable(l: usize, count: usize) -> Self {
+        let mut variable = vec![0.0; count];
+        if let Some(c) = variable.get_mut(l) {
+            *c = 1.0;
+        }
+        Self {
+            sense: Sense::Maximize,
+            normal_force: 0.0,
+            variable,
+        }
+    }
+}
+
+/// How a grasp LP ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LpStatus {
+    /// Solved to full accuracy.
+    Solved,
+    /// Solved to clarabel's reduced accuracy.
+    AlmostSolved,
+    /// No feasible contact forces (clarabel `PrimalInfeasible` or `AlmostPrimalInfeasible`).
+    Infeasible,
+    /// The objective is unbounded (clarabel `DualInfeasible` or `AlmostDualInfeasible`).
+    Unbounded,
+    /// Iteration limit reached: value unknown.
+    MaxIterations,
+    /// Time limit reached: value unknown.
+    MaxTime,
+    /// clarabel made no progress: value unknown (not taken as infeasible).
+    InsufficientProgress,
+    /// clarabel's numerical error, or a "solved" answer that fails our equilibrium check.
+    NumericalError,
+    /// The solver could not be set up or ended for another reason: value unknown.
+    SolverFailed,
+}
+
+impl LpStatus {
+    /// True when the value is a solution (`Solved` or `AlmostSolved`).
+    pub fn is_solved(&self) -> bool {
+        matches!(self, Self::Solved | Self::AlmostSolved)
+    }
+
+    /// True when the value is known: solved, infeasible or unbounded.
+    pub fn is_decided(&self) -> bool {
+        matches!(
+            self,
+            Self::Solved | Self::AlmostSolved | Self::Infeasible | Self::Unbounded
+        )
+    }
+}
+
+/// The result of one grasp LP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LpOutcome {
+    /// Optimal objective; +inf (minimise) / -inf (maximise) when infeasible, the opposite
+    /// infinity when unbounded, NaN when the status says the value is unknown.
+    pub value: f64,
+    /// How the solve ended.
+    pub status: LpStatus,
+    /// Interior-point iterations used.
+    pub iterations: u32,
+    /// The optimal force of each contact on the object (N, object frame); empty unless solved.
+    pub contact_forces: Vec<Vector3<f64>>,
+    /// The optimal weight `w_l` of each variable wrench; empty unless solved.
+    pub variable: Vec<f64>,
+}
+
+impl LpOutcome {
+    fn undecided(status: LpStatus, iterations: u32) -> Self {
+        Self {
+            value: f64::NAN,
+            status,
+            iterations,
+            contact_forces: Vec::new(),
+            variable: Vec::new(),
+        }
+    }
+
+    fn infeasible(sense: Sense, iterations: u32) -> Self {
+        let value = match sense {
+            Sense::Minimize => f64::INFINITY,
+            Sense::Maximize => f64::NEG_INFINITY,
+        };
+        Self {
+            value,
+            ..Self::undecided(LpStatus::Infeasible, iterations)
+        }
+    }
+
+    fn unbounded(sense: Sense, iterations: u32) -> Self {
+        let value = match sense {
+            Sense::Minimize => f64::NEG_INFINITY,
+            Sense::Maximize => f64::INFINITY,
+        };
+        Self {
+            value,
+            ..Self::undecided(LpStatus::Unbounded, iterations)
+        }
+    }
+}
+
+/// A grasp LP that cannot be built from its inputs.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LpError {
+    /// A contact or the centre of mass is invalid.
+    #[error(transparent)]
+    Wrench(#[from] WrenchError),
+    /// An external wrench, use location, axis or parameter is NaN or infinite.
+    #[error("{0} is not finite")]
+    NonFinite(&'static str),
+    /// The normal force cap is not a number >= 0.
+    #[error("normal force cap {0} N is not a number >= 0")]
+    BadCap(f64),
+    /// The objective names a different number of variable wrenches than were added.
+    #[error("objective has {got} variable-wrench coefficients, the problem has {expected}")]
+    ObjectiveLength {
+        /// Variable wrenches in the problem.
+        expected: usize,
+        /// Coefficients in the objective.
+        got: usize,
+    },
+    /// A direction (gravity, approach axis, use normal) has zero length.
+    #[error("{0} has zero length")]
+    ZeroDirection(&'static str),
+}
+
+/// The variables of one contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ContactVars {
+    /// One normal force (mu = 0).
+    Frictionless,
+    /// 8 edge weights.
+    Pyramid,
+    /// `(f_n, f_u, f_v)` in a second-order cone.
+    Cone,
+}
+
+impl ContactVars {
+    fn count(self) -> usize {
+        match self {
+            Self::Frictionless => 1,
+            Self::Pyramid => PYRAMID_EDGES,
+            Self::Cone => 3,
+        }
+    }
+}
+
+/// The general grasp LP of thesis 5.3.3.2, before assembly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspLp {
+    frames: Vec<ContactFrame>,
+    com: Point3<f64>,
+    model: FrictionModel,
+    fixed: Wrench,
+    variable: Vec<Wrench>,
+    normal_cap: Option<f64>,
+    objective: Objective,
+}
+
+fn finite_wrench(w: &Wrench, what: &'static str) -> Result<(), LpError> {
+    if w.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(LpError::NonFinite(what))
+    }
+}
+
+impl GraspLp {
+    /// A problem with these contacts (torques about `com`), no external wrenches, no
+    /// normal cap, and the objective `minimize sum n_i`.
+    pub fn new(
+        contacts: &[ContactPoint],
+        com: Point3<f64>,
+        model: FrictionModel,
+    ) -> Result<Self, LpError> {
+        if !com.coords.iter().all(|c| c.is_finite()) {
+            return Err(WrenchError::BadCentre.into());
+        }
+        Ok(Self {
+            frames: contact_frames(contacts)?,
+            com,
+            model,
+            fixed: Wrench::zeros(),
+            variable: Vec::new(),
+            normal_cap: None,
+            objective: Objective::min_normal_sum(),
+        })
+    }
+
+    /// Adds a fixed external wrench `W-bar_j` (N; N m about the centre of mass).
+    pub fn fixed_wrench(mut self, w: Wrench) -> Result<Self, LpError> {
+        finite_wrench(&w, "fixed wrench")?;
+        self.fixed += w;
+        Ok(self)
+    }
+
+    /// Adds a variable external wrench `W_l`, used with a weight `w_l >= 0`.
+    pub fn variable_wrench(mut self, w: Wrench) -> Result<Self, LpError> {
+        finite_wrench(&w, "variable wrench")?;
+        self.variable.push(w);
+        Ok(self)
+    }
+
+    /// Caps every contact's normal force: `n_i <= tau_n` (N).
+    pub fn normal_cap(mut self, tau_n: f64) -> Result<Self, LpError> {
+        if !(tau_n >= 0.0) {
+            return Err(LpError::BadCap(tau_n));
+        }
+        self.normal_cap = tau_n.is_finite().then_some(tau_n);
+        Ok(self)
+    }
+
+    /// Sets the objective; its variable coefficients must match the variable wrenches.
+    pub fn objective(mut self, objective: Objective) -> Result<Self, LpError> {
+        if !objective.normal_force.is_finite() || !objective.variable.iter().all(|c| c.is_finite())
+        {
+            return Err(LpError::NonFinite("objective"));
+        }
+        self.objective = objective;
+        Ok(self)
+    }
+
+    /// Number of contacts.
+    pub fn contact_count(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Builds the matrices and the solver once; solve it (again) with [`AssembledLp::solve`].
+    pub fn assemble(&self, settings: &LpSettings) -> Result<AssembledLp, LpError> {
+        if self.objective.variable.len() != self.variable.len() {
+            return Err(LpError::ObjectiveLength {
+                expected: self.variable.len(),
+                got: self.objective.variable.len(),
+            });
+        }
+        Ok(AssembledLp::new(self, settings))
+    }
+
+    /// Assembles and solves.
+    pub fn solve(&self, settings: &LpSettings) -> Result<LpOutcome, LpError> {
+        Ok(self.assemble(settings)?.solve())
+    }
+}
+
+/// An assembled grasp LP: the matrices and the clarabel solver, ready to solve for
+/// any fixed wrench (only `b` changes, thesis E_h's six gravity directions).
+pub struct AssembledLp {
+    frames: Vec<ContactFrame>,
+    com: Point3<f64>,
+    vars: Vec<ContactVars>,
+    variable: Vec<Wrench>,
+    sense: Sense,
+    normal_coeff: f64,
+    variable_coeffs: Vec<f64>,
+    length_scale: f64,
+    fixed: Wrench,
+    b: Vec<f64>,
+    n: usize,
+    solver: Option<DefaultSolver<f64>>,
+}
+
+impl std::fmt::Debug for AssembledLp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AssembledLp")
+            .field("contacts", &self.frames.len())
+            .field("variables", &self.n)
+            .field("rows", &self.b.len())
+            .field("fixed", &self.fixed)
+            .finish_non_exhaustive()
+    }
+}
+
+impl AssembledLp {
+    fn new(lp: &GraspLp, settings: &LpSettings) -> Self {
+        let vars: Vec<ContactVars> = lp
+            .frames
+            .iter()
+            .map(|f| {
+                if f.mu < MU_FRICTIONLESS {
+                    ContactVars::Frictionless
+                } else {
+                    match lp.model {
+                        FrictionModel::Pyramid8 => ContactVars::Pyramid,
+                        FrictionModel::Cone => ContactVars::Cone,
+                    }
+                }
+            })
+            .collect();
+        let length_scale = lp
+            .frames
+            .iter()
+            .map(|f| (f.point - lp.com).norm())
+            .fold(0.0, f64::max)
+            .max(1e-9);
+
+        // Columns: the wrench (torque scaled by 1 / length_scale) each variable makes.
+        let mut columns: Vec<Wrench> = Vec::new();
+        for (f, v) in lp.frames.iter().zip(&vars) {
+            let at = |force: Vector3<f64>| wrench_at(&f.point, &force, &lp.com, length_scale);
+            match v {
+                ContactVars::Frictionless => columns.push(at(f.normal)),
+                ContactVars::Pyramid => {
+                    columns.extend((0..PYRAMID_EDGES).map(|j| at(f.edge_force(j))));
+                }
+                ContactVars::Cone => {
+                    columns.push(at(f.normal));
+                    columns.push(at(f.u));
+                    columns.push(at(f.v));
+                }
+            }
+        }
+        let n_contact = columns.len();
+        columns.extend(lp.variable.iter().map(|w| scale_torque(w, length_scale)));
+        let n = columns.len();
+
+        let (sense, sign) = match lp.objective.sense {
+            Sense::Minimize => (Sense::Minimize, 1.0),
+            Sense::Maximize => (Sense::Maximize, -1.0),
+        };
+        let mut q = vec![0.0; n];
+        let mut rows_i = Vec::new();
+        let mut cols_j = Vec::new();
+        let mut vals = Vec::new();
+        let mut push = |r: usize, c: usize, v: f64| {
+            rows_i.push(r);
+            cols_j.push(c);
+            vals.push(v);
+        };
+        // Equilibrium rows 0..6: sum of columns * x = -W-bar (thesis 5.3.3.2).
+        for (c, w) in columns.iter().enumerate() {
+            for (r, &x) in w.iter().enumerate() {
+                if x != 0.0 {
+                    push(r, c, x);
+                }
+            }
+        }
+        let mut row = 6;
+        // Sign rows: -x <= 0 for edge weights, normal forces and w_l.
+        let mut col = 0;
+        for v in &vars {
+            match v {
+                ContactVars::Frictionless | ContactVars::Pyramid => {
+                    for k in 0..v.count() {
+                        push(row, col + k, -1.0);
+                        if let Some(qk) = q.get_mut(col + k) {
+                            *qk = sign * lp.objective.normal_force;
+                        }
+                        row += 1;
+                    }
+                }
+                ContactVars::Cone => {
+                    push(row, col, -1.0);
+                    if let Some(qk) = q.get_mut(col) {
+                        *qk = sign * lp.objective.normal_force;
+                    }
+                    row += 1;
+                }
+            }
+            col += v.count();
+        }
+        for (l, coeff) in lp.objective.variable.iter().enumerate() {
+            push(row, n_contact + l, -1.0);
+            if let Some(qk) = q.get_mut(n_contact + l) {
+                *qk = sign * coeff;
+            }
+            row += 1;
+        }
+        let mut b = vec![0.0; row];
+        // Normal force caps: n_i <= tau_N.
+        if let Some(cap) = lp.normal_cap {
+            let mut col = 0;
+            for v in &vars {
+                let normal_cols = match v {
+                    ContactVars::Cone => 1,
+                    other => other.count(),
+                };
+                for k in 0..normal_cols {
+                    push(row, col + k, 1.0);
+                }
+                b.push(cap);
+                row += 1;
+                col += v.count();
+            }
+        }
+        let nonneg_rows = row - 6;
+        // Second-order cones: (mu f_n, f_u, f_v) in SOC(3).
+        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(6), NonnegativeConeT(nonneg_rows)];
+        let mut col = 0;
+        for (f, v) in lp.frames.iter().zip(&vars) {
+            if *v == ContactVars::Cone {
+                push(row, col, -f.mu);
+                push(row + 1, col + 1, -1.0);
+                push(row + 2, col + 2, -1.0);
+                b.extend([0.0, 0.0, 0.0]);
+                row += 3;
+                cones.push(SecondOrderConeT(3));
+            }
+            col += v.count();
+        }
+        let m = row;
+
+        let fixed = lp.fixed;
+        let fixed_scaled = scale_torque(&fixed, length_scale);
+        for (bk, w) in b.iter_mut().zip(fixed_scaled.iter()) {
+            *bk = -w;
+        }
+
+        let solver = if n == 0 {
+            None
+        } else {
+            let a = CscMatrix::new_from_triplets(m, n, rows_i, cols_j, vals);
+            let p = CscMatrix::<f64>::zeros((n, n));
+            DefaultSolver::new(&p, &q, &a, &b, &cones, settings.clarabel()).ok()
+        };
+
+        Self {
+            frames: lp.frames.clone(),
+            com: lp.com,
+            vars,
+            variable: lp.variable.clone(),
+            sense,
+            normal_coeff: lp.objective.normal_force,
+            variable_coeffs: lp.objective.variable.clone(),
+            length_scale,
+            fixed,
+            b,
+            n,
+            solver,
+        }
+    }
+
+    /// Replaces the sum of the fixed external wrenches (N; N m about the centre of mass).
+    pub fn set_fixed_wrench(&mut self, w: Wrench) -> Result<(), LpError> {
+        finite_wrench(&w, "fixed wrench")?;
+        self.fixed = w;
+        let scaled = scale_torque(&w, self.length_scale);
+        for (bk, x) in self.b.iter_mut().zip(scaled.iter()) {
+            *bk = -x;
+        }
+        if let Some(solver) = self.solver.as_mut()
+            && solver.update_b(&self.b).is_err()
+        {
+            // Cannot happen with presolve off; a solver we cannot update is not reused.
+            self.solver = None;
+        }
+        Ok(())
+    }
+
+    /// Solves for the current fixed wrench. Never panics; bounded by the settings' limits.
+    pub fn solve(&mut self) -> LpOutcome {
+        if self.n == 0 {
+            // Nothing can act on the object: feasible only when nothing needs balancing.
+            return if self.fixed.norm() == 0.0 {
+                LpOutcome {
+                    value: 0.0,
+                    status: LpStatus::Solved,
+                    iterations: 0,
+                    contact_forces: Vec::new(),
+                    variable: Vec::new(),
+                }
+            } else {
+                LpOutcome::infeasible(self.sense, 0)
+            };
+        }
+        let Some(solver) = self.solver.as_mut() else {
+            return LpOutcome::undecided(LpStatus::SolverFailed, 0);
+        };
+        solver.solve();
+        let status = solver.solution.status;
+        let iterations = solver.solution.iterations;
+        match status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                return LpOutcome::infeasible(self.sense, iterations);
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                return LpOutcome::unbounded(self.sense, iterations);
+            }
+            SolverStatus::MaxIterations => {
+                return LpOutcome::undecided(LpStatus::MaxIterations, iterations);
+            }
+            SolverStatus::MaxTime => return LpOutcome::undecided(LpStatus::MaxTime, iterations),
+            SolverStatus::InsufficientProgress => {
+                return LpOutcome::undecided(LpStatus::InsufficientProgress, iterations);
+            }
+            SolverStatus::NumericalError => {
+                return LpOutcome::undecided(LpStatus::NumericalError, iterations);
+            }
+            SolverStatus::Unsolved | SolverStatus::CallbackTerminated => {
+                return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
+            }
+        }
+        let x = solver.solution.x.clone();
+        let solved = if status == SolverStatus::Solved {
+            LpStatus::Solved
+        } else {
+            LpStatus::AlmostSolved
+        };
+        self.outcome_from(&x, solved, iterations)
+    }
+
+    /// Reads forces and the objective off `x` and checks the equilibrium in our units.
+    fn outcome_from(&self, x: &[f64], status: LpStatus, iterations: u32) -> LpOutcome {
+        let mut forces = Vec::with_capacity(self.frames.len());
+        let mut normal_sum = 0.0;
+        let mut col = 0;
+        for (f, v) in self.frames.iter().zip(&self.vars) {
+            let xs = x.get(col..col + v.count()).unwrap_or(&[]);
+            let get = |k: usize| xs.get(k).copied().unwrap_or(0.0);
+            let (force, normal) = match v {
+                ContactVars::Frictionless => (f.normal * get(0), get(0)),
+                ContactVars::Pyramid => {
+                    let force = (0..PYRAMID_EDGES)
+                        .map(|j| f.edge_force(j) * get(j))
+                        .sum::<Vector3<f64>>();
+                    (force, xs.iter().sum())
+                }
+                ContactVars::Cone => (f.normal * get(0) + f.u * get(1) + f.v * get(2), get(0)),
+            };
+            normal_sum += normal;
+            forces.push(force);
+            col += v.count();
+        }
+        let w: Vec<f64> = x.get(col..).unwrap_or(&[]).to_vec();
+        let value = self.normal_coeff * normal_sum
+            + self
+                .variable_coeffs
+                .iter()
+                .zip(&w)
+                .map(|(c, wl)| c * wl)
+                .sum::<f64>();
+
+        // Own check of the equilibrium (conventions: "always check feasibility of x").
+        let mut residual = scale_torque(&self.fixed, self.length_scale);
+        let mut size = residual.norm();
+        for (f, force) in self.frames.iter().zip(&forces) {
+            let r = wrench_at(&f.point, force, &self.com, self.length_scale);
+            size = size.max(r.norm());
+            residual += r;
+        }
+        for (wr, wl) in self.variable.iter().zip(&w) {
+            let r = scale_torque(wr, self.length_scale) * *wl;
+            size = size.max(r.norm());
+            residual += r;
+        }
+        if !value.is_finite() || residual.norm() > EQUILIBRIUM_TOL * size.max(1.0) {
+            return LpOutcome::undecided(LpStatus::NumericalError, iterations);
+        }
+        LpOutcome {
+            value,
+            status,
+            iterations,
+            contact_forces: forces,
+            variable: w,
+        }
+    }
+}
+
+fn scale_torque(w: &Wrench, length: f64) -> Wrench {
+    let mut out = *w;
+    for k in 3..6 {
+        if let Some(t) = out.get_mut(k) {
+            *t /= length;
+        }
+    }
+    out
+}
+
+/// A use location: a surface point and its outward unit normal, object frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UseLocation {
+    /// The use point P_u (m).
+    pub point: Point3<f64>,
+    /// Outward surface normal at P_u (normalised on use); the thesis' `n_Pu`.
+    pub normal_out: Vector3<f64>,
+}
+
+impl UseLocation {
+    fn unit_normal(&self) -> Result<Vector3<f64>, LpError> {
+        if !self.point.coords.iter().all(|c| c.is_finite())
+            || !self.normal_out.iter().all(|c| c.is_finite())
+        {
+            return Err(LpError::NonFinite("use location"));
+        }
+        let len = self.normal_out.norm();
+        if !(len > 1e-12) {
+            return Err(LpError::ZeroDirection("use normal"));
+        }
+        Ok(self.normal_out / len)
+    }
+
+    /// The thesis' `W_1` of E_i and U_tau: a unit force `-n_u` at P_u, about `com`.
+    fn reaction_wrench(&self, com: &Point3<f64>) -> Result<Wrench, LpError> {
+        let n = self.unit_normal()?;
+        Ok(wrench_at(&self.point, &(-n), com, 1.0))
+    }
+}
+
+/// The six gravity directions of E_h, in order: +x, -x, +y, -y, +z, -z (object frame).
+pub const GRAVITY_DIRECTIONS: [[f64; 3]; 6] = [
+    [1.0, 0.0, 0.0],
+    [-1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+    [0.0, -1.0, 0.0],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.0, -1.0],
+];
+
+/// E_h (thesis eq. 5.5): for each gravity direction g of [`GRAVITY_DIRECTIONS`], the
+/// least sum of normal forces that balances a unit force g through the centre of mass
+/// (`W-bar_1 = [g; 0]`, v = 0, tau_N = inf). Dimensionless (normal force per unit weight);
+/// +inf where infeasible. The six problems share one assembled matrix.
+pub fn e_h(
+    contacts: &[ContactPoint],
+    com: Point3<f64>,
+    model: FrictionModel,
+    settings: &LpSettings,
+) -> Result<[LpOutcome; 6], LpError> {
+    let mut lp = GraspLp::new(contacts, com, model)?.assemble(settings)?;
+    let mut out: [LpOutcome; 6] =
+        std::array::from_fn(|_| LpOutcome::undecided(LpStatus::SolverFailed, 0));
+    for (slot, g) in out.iter_mut().zip(GRAVITY_DIRECTIONS) {
+        lp.set_fixed_wrench(force_wrench(&Vector3::from(g)))?;
+        *slot = lp.solve();
+    }
+    Ok(out)
+}
+
+/// E_i (thesis eq. 5.4): the least sum of normal forces that balances the inertial
+/// torque `I alpha_impact z_g` (`W-bar_1 = [0; I alpha z_g]`; a couple, so the same about
+/// every point) with a free reaction `w_1 >= 0` along `-n_u` at the use point
+/// (`W_1 = [-n_u; -(P_u - com) x n_u]`), tau_N = inf. In N; +inf where infeasible.
+///
+/// `inertia_kg_m2` is I, the object's moment of inertia about the wrist axis (the
+/// approach axis through the palm origin, thesis 5.3.3.1); `approach` is z_g.
+pub fn e_i(
+    contacts: &[ContactPoint],
+    com: Point3<f64>,
+    use_location: &UseLocation,
+    approach: &Vector3<f64>,
+    inertia_kg_m2: f64,
+    physics: &Physics,
+    settings: &LpSettings,
+) -> Result<LpOutcome, LpError> {
+    if !approach.iter().all(|c| c.is_finite()) {
+        return Err(LpError::NonFinite("approach axis"));
+    }
+    let len = approach.norm();
+    if !(len > 1e-12) {
+        return Err(LpError::ZeroDirection("approach axis"));
+    }
+    let torque = approach / len * (inertia_kg_m2 * physics.alpha_impact_rad_s2);
+    if !torque.iter().all(|c| c.is_finite()) {
+        return Err(LpError::NonFinite("inertial torque"));
+    }
+    GraspLp::new(contacts, com, physics.friction_model)?
+        .fixed_wrench(torque_wrench(&torque))?
+        .variable_wrench(use_location.reaction_wrench(&com)?)?
+        .objective(Objective {
+            sense: Sense::Minimize,
+            normal_force: 1.0,
+            variable: vec![0.0],
+        })?
+        .solve(settings)
+}
+
+/// U_tau (thesis eq. 5.6): the largest force `w_1` the grasp can press on the use
+/// point along its normal (a reaction `-n_u w_1` at P_u) while holding the object's
+/// weight `M g n_u` (gravity along the outward use normal), every normal force capped at
+/// `tau_N = f_max`. In N. Where even the weight cannot be held the LP is infeasible: the
+/// value is then 0 (issue 4) and the status says `Infeasible`.
+pub fn u_tau(
+    contacts: &[ContactPoint],
+    com: Point3<f64>,
+    use_location: &UseLocation,
+    mass_kg: f64,
+    physics: &Physics,
+    settings: &LpSettings,
+) -> Result<LpOutcome, LpError> {
+    let n = use_location.unit_normal()?;
+    let weight = n * (mass_kg * physics.gravity_m_s2);
+    if !weight.iter().all(|c| c.is_finite()) {
+        return Err(LpError::NonFinite("weight"));
+    }
+    let mut out = GraspLp::new(contacts, com, physics.friction_model)?
+        .fixed_wrench(force_wrench(&weight))?
+        .variable_wrench(use_location.reaction_wrench(&com)?)?
+        .normal_cap(physics.f_max_n)?
+        .objective(Objective::max_variable(0, 1))?
+        .solve(settings)?;
+    if out.status == LpStatus::Infeasible {
+        out.value = 0.0;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::f64::consts::PI;
+
+    fn contact(p: [f64; 3], n: [f64; 3], mu: f64) -> ContactPoint {
+        ContactPoint {
+            point: Point3::from(p),
+            normal_in: Vector3::from(n),
+            mu,
+        }
+    }
+
+    /// Two contacts squeezing a box along x at x = +-a.
+    fn squeeze(a: f64, mu: f64) -> Vec<ContactPoint> {
+        vec![
+            contact([a, 0.0, 0.0], [-1.0, 0.0, 0.0], mu),
+            contact([-a, 0.0, 0.0], [1.0, 0.0, 0.0], mu),
+        ]
+    }
+
+    /// Three contacts at 0, 120, 240 degrees on a circle of radius r in the xy-plane.
+    fn tripod(r: f64, mu: f64) -> Vec<ContactPoint> {
+        (0..3)
+            .map(|k| {
+                let t = k as f64 * 2.0 * PI / 3.0;
+                contact(
+                    [r * t.cos(), r * t.sin(), 0.0],
+                    [-t.cos(), -t.sin(), 0.0],
+                    mu,
+                )
+            })
+            .collect()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-6 * b.abs().max(1.0)
+    }
+
+    fn values(out: &[LpOutcome; 6]) -> Vec<f64> {
+        out.iter().map(|o| o.value).collect()
+    }
+
+    #[test]
+    fn e_h_of_a_two_finger_squeeze_matches_statics() {
+        // Gravity along the squeeze: one finger pushes with the whole unit weight.
+        // Gravity across it: each finger holds 1/2 by friction, n_i = 1 / (2 mu); the
+        // +-y and +-z directions are edges of both pyramids, so the pyramid loses nothing.
+        for model in [FrictionModel::Pyramid8, FrictionModel::Cone] {
+            for mu in [0.2, 0.5, 1.0] {
+                let out = e_h(
+                    &squeeze(0.03, mu),
+                    Point3::origin(),
+                    model,
+                    &LpSettings::default(),
+                )
+                .unwrap();
+                let want = [1.0, 1.0, 1.0 / mu, 1.0 / mu, 1.0 / mu, 1.0 / mu];
+                for (o, w) in out.iter().zip(want) {
+                    assert_eq!(o.status, LpStatus::Solved, "{model:?} mu {mu}");
+                    assert!(close(o.value, w), "{model:?} mu {mu}: {} vs {w}", o.value);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pyramid_is_inscribed_between_its_edges() {
+        // Gravity at 22.5 degrees from y in the y-z plane points at the middle of an
+        // octagon side, where the pyramid holds only cos(22.5 deg) of the cone's force.
+        let mu = 0.4;
+        let t = PI / 8.0;
+        let g = Vector3::new(0.0, t.cos(), t.sin());
+        let solve = |model| {
+            GraspLp::new(&squeeze(0.05, mu), Point3::origin(), model)
+                .unwrap()
+                .fixed_wrench(force_wrench(&g))
+                .unwrap()
+                .solve(&LpSettings::default())
+                .unwrap()
+        };
+        let pyramid = solve(FrictionModel::Pyramid8);
+        let cone = solve(FrictionModel::Cone);
+        assert!(close(cone.value, 1.0 / mu), "{}", cone.value);
+        assert!(
+            close(pyramid.value, 1.0 / (mu * t.cos())),
+            "{}",
+            pyramid.value
+        );
+        // The optimal forces balance the load and respect each cone.
+        let total: Vector3<f64> = pyramid.contact_forces.iter().sum();
+        assert!((total + g).norm() < 1e-7);
+        for f in &cone.contact_forces {
+            let n = f.x.abs();
+            let tang = (f.y * f.y + f.z * f.z).sqrt();
+            assert!(tang <= mu * n * (1.0 + 1e-6) + 1e-9);
+        }
+    }
+
+    #[test]
+    fn e_h_of_a_symmetric_three_finger_grasp() {
+        // Gravity normal to the plane: sum_i mu n_i >= 1, so E_h = 1 / mu (z is a pyramid
+        // edge for normals in the plane). Gravity +x: only the finger at 0 degrees can
+        // push -x, one unit. Gravity -x: the fingers at 120 and 240 degrees each push
+        // 1/2 + mu sqrt(3)/2 along +x per unit normal force, their friction torques cancel.
+        for model in [FrictionModel::Pyramid8, FrictionModel::Cone] {
+            let mu = 0.5;
+            let out = e_h(
+                &tripod(0.04, mu),
+                Point3::origin(),
+                model,
+                &LpSettings::default(),
+            )
+            .unwrap();
+            let v = values(&out);
+            assert!(close(v[0], 1.0), "{model:?} {v:?}");
+            assert!(
+                close(v[1], 1.0 / (0.5 + mu * 3f64.sqrt() / 2.0)),
+                "{model:?} {v:?}"
+            );
+            assert!(close(v[4], 1.0 / mu), "{model:?} {v:?}");
+            assert!(close(v[5], 1.0 / mu), "{model:?} {v:?}");
+            // +-y are mirror images of each other.
+            assert!(close(v[2], v[3]), "{model:?} {v:?}");
+        }
+    }
+
+    #[test]
+    fn e_h_without_closure_is_infinite_not_a_panic() {
+        let s = LpSettings::default();
+        // No contacts at all.
+        let out = e_h(&[], Point3::origin(), FrictionModel::Pyramid8, &s).unwrap();
+        assert!(
+            out.iter()
+                .all(|o| o.value == f64::INFINITY && o.status == LpStatus::Infeasible)
+        );
+        // One finger under the centre of mass holds gravity -z only (thesis: inf elsewhere).
+        let one = [contact([0.0, 0.0, -0.05], [0.0, 0.0, 1.0], 0.3)];
+        for model in [FrictionModel::Pyramid8, FrictionModel::Cone] {
+            let out = e_h(&one, Point3::origin(), model, &s).unwrap();
+            let v = values(&out);
+            assert!(
+                v[..5].iter().all(|x| *x == f64::INFINITY),
+                "{model:?} {v:?}"
+            );
+            assert!(close(v[5], 1.0), "{model:?} {v:?}");
+            assert!(out[..5].iter().all(|o| o.status == LpStatus::Infeasible));
+        }
+        // All fingers on one side, frictionless: nothing can pull.
+        let side: Vec<_> = (0..4)
+            .map(|k| contact([0.01 * k as f64, 0.0, -0.05], [0.0, 0.0, 1.0], 0.0))
+            .collect();
+        let out = e_h(
+            &side,
+            Point3::new(0.015, 0.0, 0.0),
+            FrictionModel::Pyramid8,
+            &s,
+        )
+        .unwrap();
+        assert!(out[4].value.is_infinite() && close(out[5].value, 1.0));
+        // Coincident duplicate contacts behave as one.
+        let dup = [one[0], one[0], one[0]];
+        let out = e_h(&dup, Point3::origin(), FrictionModel::Pyramid8, &s).unwrap();
+        assert!(close(out[5].value, 1.0) && out[0].value.is_infinite());
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let s = LpSettings::default();
+        let nan = [contact([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0], 0.2)];
+        assert!(matches!(
+            e_h(&nan, Point3::origin(), FrictionModel::Pyramid8, &s),
+            Err(LpError::Wrench(WrenchError::NonFinite { index: 0 }))
+        ));
+        let ok = squeeze(0.03, 0.5);
+        assert!(
+            e_h(
+                &ok,
+                Point3::new(0.0, f64::NAN, 0.0),
+                FrictionModel::Cone,
+                &s
+            )
+            .is_err()
+        );
+        let lp = GraspLp::new(&ok, Point3::origin(), FrictionModel::Cone).unwrap();
+        assert!(
+            lp.clone()
+                .fixed_wrench(Wrench::repeat(f64::INFINITY))
+                .is_err()
+        );
+        assert!(lp.clone().normal_cap(-1.0).is_err());
+        assert!(lp.clone().normal_cap(f64::NAN).is_err());
+        assert_eq!(
+            lp.objective(Objective::max_variable(0, 1))
+                .unwrap()
+                .solve(&s)
+                .unwrap_err(),
+            LpError::ObjectiveLength {
+                expected: 0,
+                got: 1
+            }
+        );
+        let use_bad = UseLocation {
+            point: Point3::origin(),
+            normal_out: Vector3::zeros(),
+        };
+        let p = Physics::default();
+        assert_eq!(
+            u_tau(&ok, Point3::origin(), &use_bad, 0.1, &p, &s).unwrap_err(),
+            LpError::ZeroDirection("use normal")
+        );
+        let use_ok = UseLocation {
+            point: Point3::new(0.0, 0.0, 0.1),
+            normal_out: Vector3::z(),
+        };
+        assert_eq!(
+            e_i(
+                &ok,
+                Point3::origin(),
+                &use_ok,
+                &Vector3::zeros(),
+                1e-3,
+                &p,
+                &s
+            )
+            .unwrap_err(),
+            LpError::ZeroDirection("approach axis")
+        );
+    }
+
+    #[test]
+    fn e_i_uses_the_reaction_at_the_use_point_when_it_helps() {
+        // Fingers squeeze at x = +-a; the use point is at height h on the wrist side with
+        // outward normal -x, so the struck surface pushes +x there. A torque about -y is
+        // then best taken by the reaction (lever h): E_i = tau / h. About +y the reaction
+        // would push the wrong way and friction must do it: E_i = tau / (a mu).
+        let (a, h, mu, inertia) = (0.03, 0.2, 0.5, 2e-3);
+        let p = Physics::default();
+        let tau = inertia * p.alpha_impact_rad_s2;
+        let use_location = UseLocation {
+            point: Point3::new(0.0, 0.0, h),
+            normal_out: -Vector3::x(),
+        };
+        for model in [FrictionModel::Pyramid8, FrictionModel::Cone] {
+            let p = Physics {
+                friction_model: model,
+                ..p
+            };
+            let s = LpSettings::default();
+            let helped = e_i(
+                &squeeze(a, mu),
+                Point3::origin(),
+                &use_location,
+                &-Vector3::y(),
+                inertia,
+                &p,
+                &s,
+            )
+            .unwrap();
+            assert_eq!(helped.status, LpStatus::Solved);
+            assert!(close(helped.value, tau / h), "{model:?} {}", helped.value);
+            assert!(close(helped.variable[0], tau / h));
+            let unhelped = e_i(
+                &squeeze(a, mu),
+                Point3::origin(),
+                &use_location,
+                &Vector3::y(),
+                inertia,
+                &p,
+                &s,
+            )
+            .unwrap();
+            assert!(
+                close(unhelped.value, tau / (a * mu)),
+                "{model:?} {}",
+                unhelped.value
+            );
+            // Torque about the squeeze axis cannot be resisted by two point contacts
+            // nor by a reaction force through that axis.
+            let axis = e_i(
+                &squeeze(a, mu),
+                Point3::origin(),
+                &use_location,
+                &Vector3::x(),
+                inertia,
+                &p,
+                &s,
+            )
+            .unwrap();
+            assert_eq!(axis.status, LpStatus::Infeasible);
+            assert_eq!(axis.value, f64::INFINITY);
+        }
+    }
+
+    #[test]
+    fn u_tau_of_a_squeeze_pressing_down() {
+        // Edge down (outward normal -z), weight M g down: the reaction w at the edge plus
+        // the friction of both fingers pushing down at most mu f_max each hold the weight:
+        // w_max = M g + 2 mu f_max.
+        let (mu, mass) = (0.5, 0.1);
+        let use_location = UseLocation {
+            point: Point3::new(0.0, 0.0, -0.08),
+            normal_out: -Vector3::z(),
+        };
+        for model in [FrictionModel::Pyramid8, FrictionModel::Cone] {
+            let p = Physics {
+                friction_model: model,
+                ..Physics::default()
+            };
+            let out = u_tau(
+                &squeeze(0.03, mu),
+                Point3::origin(),
+                &use_location,
+                mass,
+                &p,
+                &LpSettings::default(),
+            )
+            .unwrap();
+            let want = mass * p.gravity_m_s2 + 2.0 * mu * p.f_max_n;
+            assert_eq!(out.status, LpStatus::Solved);
+            assert!(close(out.value, want), "{model:?} {} vs {want}", out.value);
+        }
+        // No contacts: the use point under the centre holds the weight alone (w = M g);
+        // off-centre it cannot (infeasible: U_tau = 0 by issue 4's convention).
+        let p = Physics::default();
+        let s = LpSettings::default();
+        let out = u_tau(&[], Point3::origin(), &use_location, mass, &p, &s).unwrap();
+        assert!(close(out.value, mass * p.gravity_m_s2), "{}", out.value);
+        let off = UseLocation {
+            point: Point3::new(0.02, 0.0, -0.08),
+            ..use_location
+        };
+        let out = u_tau(&[], Point3::origin(), &off, mass, &p, &s).unwrap();
+        assert_eq!((out.value, out.status), (0.0, LpStatus::Infeasible));
+    }
+
+    #[test]
+    fn limits_give_a_status_not_a_hang() {
+        let s = LpSettings {
+            max_iter: 1,
+            ..LpSettings::default()
+        };
+        let out = e_h(
+            &tripod(0.04, 0.5),
+            Point3::origin(),
+            FrictionModel::Cone,
+            &s,
+        )
+        .unwrap();
+        for o in &out {
+            assert_eq!(o.status, LpStatus::MaxIterations);
+            assert!(o.value.is_nan());
+        }
+    }
+
+    #[test]
+    fn reused_matrices_give_the_same_answer_as_fresh_ones() {
+        let contacts = tripod(0.05, 0.3);
+        let com = Point3::new(0.003, -0.002, 0.01);
+        let s = LpSettings::default();
+        let shared = e_h(&contacts, com, FrictionModel::Pyramid8, &s).unwrap();
+        for (o, g) in shared.iter().zip(GRAVITY_DIRECTIONS) {
+            let fresh = GraspLp::new(&contacts, com, FrictionModel::Pyramid8)
+                .unwrap()
+                .fixed_wrench(force_wrench(&Vector3::from(g)))
+                .unwrap()
+                .solve(&s)
+                .unwrap();
+            assert_eq!(o.status, fresh.status);
+            if o.value.is_finite() {
+                assert!(close(o.value, fresh.value));
+            } else {
+                assert_eq!(o.value, fresh.value);
+            }
+        }
+    }
+
+    fn arb_contacts() -> impl Strategy<Value = Vec<ContactPoint>> {
+        let one = (
+            -1.0f64..1.0,
+            -1.0f64..1.0,
+            -1.0f64..1.0,
+            0.0f64..1.0,
+            prop_oneof![Just(0.0), 0.0f64..1.2],
+        )
+            .prop_map(|(x, y, z, jitter, mu)| {
+                let d = Vector3::new(x, y, z + 1e-3);
+                let d = d / d.norm();
+                let p = d * 0.05;
+                // Normals roughly inward, jittered.
+                let n = -d + Vector3::new(jitter * 0.3, -jitter * 0.2, jitter * 0.1);
+                contact([p.x, p.y, p.z], [n.x, n.y, n.z], mu)
+            });
+        prop::collection::vec(one, 0..10)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn cone_never_needs_more_than_the_inscribed_pyramid(contacts in arb_contacts()) {
+            let s = LpSettings::default();
+            let com = Point3::new(0.001, 0.002, -0.001);
+            let pyr = e_h(&contacts, com, FrictionModel::Pyramid8, &s).unwrap();
+            let cone = e_h(&contacts, com, FrictionModel::Cone, &s).unwrap();
+            // The pyramid contains the cone of friction mu cos(22.5 deg) (its incircle).
+            let shrunk: Vec<_> = contacts
+                .iter()
+                .map(|c| ContactPoint { mu: c.mu * (PI / 8.0).cos(), ..*c })
+                .collect();
+            let inner = e_h(&shrunk, com, FrictionModel::Cone, &s).unwrap();
+            for ((p, c), i) in pyr.iter().zip(&cone).zip(&inner) {
+                prop_assert!(p.status.is_decided() || !p.value.is_finite());
+                if p.status.is_solved() && c.status.is_solved() {
+                    // Pyramid inscribed: every pyramid-feasible force is cone-feasible.
+                    prop_assert!(c.value <= p.value * (1.0 + 1e-5) + 1e-7, "{} > {}", c.value, p.value);
+                }
+                if i.status.is_solved() {
+                    prop_assert!(p.status.is_solved());
+                    prop_assert!(p.value <= i.value * (1.0 + 1e-5) + 1e-7, "{} > {}", p.value, i.value);
+                }
+                if p.status.is_solved() {
+                    prop_assert!(c.status.is_solved() || !c.status.is_decided());
+                }
+            }
+        }
+
+        #[test]
+        fn degenerate_inputs_never_panic(contacts in arb_contacts(), dup in 0usize..3, g in 0usize..6) {
+            let mut contacts = contacts;
+            if let Some(first) = contacts.first().copied() {
+                for _ in 0..dup {
+                    contacts.push(first);
+                }
+            }
+            let s = LpSettings::default();
+            let p = Physics::default();
+            let use_location = UseLocation { point: Point3::new(0.0, 0.0, -0.06), normal_out: -Vector3::z() };
+            for model in [FrictionModel::Pyramid8, FrictionModel::Cone] {
+                let p = Physics { friction_model: model, ..p };
+                let out = e_h(&contacts, Point3::origin(), model, &s).unwrap();
+                let o = &out[g];
+                prop_assert!(o.value.is_nan() == !o.status.is_decided());
+                if o.status.is_solved() { prop_assert!(o.value >= -1e-9); }
+                let ei = e_i(&contacts, Point3::origin(), &use_location, &Vector3::z(), 1e-3, &p, &s).unwrap();
+                prop_assert!(ei.value.is_nan() == !ei.status.is_decided());
+                let ut = u_tau(&contacts, Point3::origin(), &use_location, 0.2, &p, &s).unwrap();
+                prop_assert!(ut.value.is_nan() == !ut.status.is_decided());
+                if ut.status.is_solved() {
+                    // The reaction alone can hold the weight through the centre.
+                    prop_assert!(ut.value >= 0.2 * p.gravity_m_s2 * (1.0 - 1e-6));
+                }
+            }
+        }
+    }
+}
