@@ -14,7 +14,7 @@
 //! are not force closure, never build a hull (thesis 5.3.4). The hull is qhull's
 //! re-entrant library, one instance per call: no global lock.
 
-use nalgebra::{Matrix6, Point3};
+use nalgebra::{DMatrix, Matrix6, Point3};
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
@@ -71,16 +71,13 @@ pub fn force_closure_test(wrenches: &[Wrench], settings: &LpSettings) -> Closure
     if m < 7 || !wrenches.iter().all(|w| w.iter().all(|x| x.is_finite())) {
         return no(LpStatus::Infeasible);
     }
-    let gram: Matrix6<f64> = wrenches.iter().map(|w| w * w.transpose()).sum();
-    let eig = gram.symmetric_eigenvalues();
-    let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
+    // Singular values of the m x 6 matrix itself (not of its Gram matrix, whose
+    // eigenvalues would square the round-off of an exactly 5-D set up to ~1e-8).
+    let sv = DMatrix::from_fn(m, 6, |r, c| wrenches.get(r).map_or(0.0, |w| w[c])).singular_values();
+    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
         (lo.min(e), hi.max(e))
     });
-    let rank_ratio = if hi > 0.0 {
-        (lo.max(0.0) / hi).sqrt()
-    } else {
-        0.0
-    };
+    let rank_ratio = if hi > 0.0 { lo / hi } else { 0.0 };
     if rank_ratio < RANK_TOL {
         return ClosureTest {
             rank_ratio,
@@ -134,7 +131,14 @@ pub fn force_closure_test(wrenches: &[Wrench], settings: &LpSettings) -> Closure
         SolverStatus::MaxTime => return unsure(LpStatus::MaxTime),
         SolverStatus::InsufficientProgress => return unsure(LpStatus::InsufficientProgress),
         SolverStatus::NumericalError => return unsure(LpStatus::NumericalError),
-        // The LP is always feasible and bounded; anything else is a solver failure.
+        // Infeasible: the origin is not even in the affine hull of the wrenches.
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            return ClosureTest {
+                rank_ratio,
+                ..no(LpStatus::Infeasible)
+            };
+        }
+        // t <= 1/m bounds the LP; anything else is a solver failure.
         _ => return unsure(LpStatus::SolverFailed),
     };
     let margin = solver.solution.x.get(m).copied().unwrap_or(f64::NAN) * m as f64;
@@ -387,5 +391,289 @@ impl MetricVector {
             "U_g" => self.u_g,
             _ => return None,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wrench::Wrench;
+    use nalgebra::{Rotation3, Vector3};
+    use proptest::prelude::*;
+    use std::f64::consts::PI;
+
+    fn contact(p: [f64; 3], n: [f64; 3], mu: f64) -> ContactPoint {
+        ContactPoint {
+            point: Point3::from(p),
+            normal_in: Vector3::from(n),
+            mu,
+        }
+    }
+
+    fn unit(k: usize, s: f64) -> Wrench {
+        let mut w = Wrench::zeros();
+        w[k] = s;
+        w
+    }
+
+    fn eps(contacts: &[ContactPoint], com: Point3<f64>, r: f64) -> Epsilon {
+        epsilon(contacts, &com, r, HullMode::Always, &LpSettings::default()).unwrap()
+    }
+
+    /// Six fingers on the faces of a cube of half-side a, each off-centre so that the
+    /// friction torques do not all vanish.
+    fn cube_grasp(a: f64, mu: f64) -> Vec<ContactPoint> {
+        let o = 0.3 * a;
+        vec![
+            contact([a, o, 0.0], [-1.0, 0.0, 0.0], mu),
+            contact([-a, -o, 0.0], [1.0, 0.0, 0.0], mu),
+            contact([0.0, a, o], [0.0, -1.0, 0.0], mu),
+            contact([0.0, -a, -o], [0.0, 1.0, 0.0], mu),
+            contact([o, 0.0, a], [0.0, 0.0, -1.0], mu),
+            contact([-o, 0.0, -a], [0.0, 0.0, 1.0], mu),
+        ]
+    }
+
+    #[test]
+    fn hull_of_the_cross_polytope_and_the_cube() {
+        // The L1 unit ball of R^6: facets x . s = 1 for s in {-1,1}^6, at distance
+        // 1/sqrt(6); volume 2^6 / 6!.
+        let cross: Vec<Wrench> = (0..6).flat_map(|k| [unit(k, 1.0), unit(k, -1.0)]).collect();
+        let h = wrench_hull(&cross).unwrap();
+        assert!((h.min_distance - 1.0 / 6f64.sqrt()).abs() < 1e-12);
+        assert!((h.volume - 64.0 / 720.0).abs() < 1e-12);
+        assert_eq!(h.facets, 64);
+        // The cube [-1, 1]^6: distance 1, volume 2^6 (12 faces, 720 simplices each).
+        let cube: Vec<Wrench> = (0..64u32)
+            .map(|bits| Wrench::from_fn(|k, _| if bits >> k & 1 == 1 { 1.0 } else { -1.0 }))
+            .collect();
+        let h = wrench_hull(&cube).unwrap();
+        assert!((h.min_distance - 1.0).abs() < 1e-12);
+        assert!((h.volume - 64.0).abs() < 1e-9);
+        // Shifted by 2 along x the origin is outside: distance -(2 - 1).
+        let shifted: Vec<Wrench> = cube.iter().map(|w| w + unit(0, 2.0)).collect();
+        let h = wrench_hull(&shifted).unwrap();
+        assert!((h.min_distance + 1.0).abs() < 1e-12);
+        assert!((h.volume - 64.0).abs() < 1e-9);
+        // Flat and too-small sets are errors, not panics.
+        let flat: Vec<Wrench> = cube
+            .iter()
+            .map(|w| Wrench::from_fn(|k, _| if k == 5 { 0.0 } else { w[k] }))
+            .collect();
+        assert!(matches!(wrench_hull(&flat), Err(HullError::Qhull(_))));
+        assert_eq!(wrench_hull(&cross[..6]), Err(HullError::TooFewPoints(6)));
+        let mut nan = cross.clone();
+        nan[3][2] = f64::NAN;
+        assert_eq!(wrench_hull(&nan), Err(HullError::NonFinite));
+    }
+
+    #[test]
+    fn closure_lp_agrees_with_the_hull_on_clear_cases() {
+        let s = LpSettings::default();
+        let cross: Vec<Wrench> = (0..6).flat_map(|k| [unit(k, 1.0), unit(k, -1.0)]).collect();
+        let t = force_closure_test(&cross, &s);
+        assert_eq!(t.closure, Closure::Yes);
+        // Equal weights are optimal for a centrally symmetric set.
+        assert!((t.margin - 1.0).abs() < 1e-6, "{}", t.margin);
+        let shifted: Vec<Wrench> = cross.iter().map(|w| w + unit(2, 1.5)).collect();
+        assert_eq!(force_closure_test(&shifted, &s).closure, Closure::No);
+        let flat: Vec<Wrench> = cross
+            .iter()
+            .map(|w| Wrench::from_fn(|k, _| if k == 4 { 0.0 } else { w[k] }))
+            .collect();
+        let t = force_closure_test(&flat, &s);
+        assert_eq!(t.closure, Closure::No);
+        assert!(t.rank_ratio < 1e-9);
+    }
+
+    #[test]
+    fn epsilon_of_a_six_finger_cube_grasp() {
+        let a = 0.04;
+        let e = eps(&cube_grasp(a, 0.5), Point3::origin(), a * 3f64.sqrt());
+        assert_eq!(e.status, EpsilonStatus::ForceClosure);
+        assert!(e.value > 0.0 && e.value < 1.0, "{}", e.value);
+        assert!(e.volume.unwrap() > 0.0);
+        assert_eq!(e.torque_normaliser_m, a * 3f64.sqrt());
+        // The ball of radius epsilon lies inside the hull of the unit-normal-force edges,
+        // so it cannot exceed the largest edge wrench length.
+        let w = edge_wrenches(&cube_grasp(a, 0.5), &Point3::origin(), a * 3f64.sqrt()).unwrap();
+        let longest = w.wrenches.iter().map(|x| x.norm()).fold(0.0, f64::max);
+        assert!(e.value < longest);
+        // More friction, more robustness; no friction with 6 contacts, no closure.
+        let more = eps(&cube_grasp(a, 1.0), Point3::origin(), a * 3f64.sqrt());
+        assert!(more.value > e.value);
+        let none = eps(&cube_grasp(a, 0.0), Point3::origin(), a * 3f64.sqrt());
+        assert_eq!(none.value, -1.0);
+        assert_eq!(none.status, EpsilonStatus::NotForceClosure);
+    }
+
+    #[test]
+    fn epsilon_is_minus_one_without_closure() {
+        let s = LpSettings::default();
+        let com = Point3::origin();
+        // No contacts, one contact, duplicated contacts.
+        let e = epsilon(&[], &com, 0.1, HullMode::UnlessNotClosure, &s).unwrap();
+        assert_eq!(
+            (e.value, e.status, e.volume),
+            (-1.0, EpsilonStatus::NoContacts, Some(0.0))
+        );
+        let one = contact([0.0, 0.0, -0.05], [0.0, 0.0, 1.0], 0.5);
+        let e = epsilon(&[one], &com, 0.1, HullMode::UnlessNotClosure, &s).unwrap();
+        assert_eq!((e.value, e.volume), (-1.0, None));
+        let e = epsilon(&[one, one, one], &com, 0.1, HullMode::Always, &s).unwrap();
+        assert_eq!(e.value, -1.0);
+        // Two antipodal fingers on a sphere about the centre of mass cannot resist a
+        // torque about their common axis: the wrenches span 5-D.
+        let two = [
+            contact([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0], 1.0),
+            contact([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0),
+        ];
+        let e = epsilon(&two, &com, 0.05, HullMode::Always, &s).unwrap();
+        assert_eq!(
+            (e.value, e.status, e.volume),
+            (-1.0, EpsilonStatus::NotForceClosure, Some(0.0))
+        );
+        // All fingers on one side with parallel normals: every edge wrench has the same
+        // unit normal force, so the hull is flat (volume 0) and nothing pulls down.
+        let at = |k: usize, n: [f64; 3], mu: f64| {
+            contact(
+                [0.01 * k as f64 - 0.02, 0.003 * (k * k) as f64, -0.05],
+                n,
+                mu,
+            )
+        };
+        let parallel: Vec<_> = (0..5).map(|k| at(k, [0.0, 0.1, 1.0], 0.5)).collect();
+        let e = epsilon(&parallel, &com, 0.06, HullMode::Always, &s).unwrap();
+        assert_eq!((e.value, e.volume), (-1.0, Some(0.0)));
+        // Tilted normals, still all pushing up: a 6-D hull that misses the origin.
+        let tilted: Vec<_> = (0..5)
+            .map(|k| {
+                let t = k as f64 * 1.3;
+                at(k, [0.2 * t.cos(), 0.2 * t.sin(), 1.0], 0.3)
+            })
+            .collect();
+        let w = edge_wrenches(&tilted, &com, 0.06).unwrap();
+        assert_eq!(force_closure_test(&w.wrenches, &s).closure, Closure::No);
+        let e = epsilon(&tilted, &com, 0.06, HullMode::Always, &s).unwrap();
+        assert_eq!((e.value, e.status), (-1.0, EpsilonStatus::NotForceClosure));
+        assert!(e.volume.unwrap() > 0.0);
+        let h = wrench_hull(&w.wrenches).unwrap();
+        assert!(h.min_distance < 0.0);
+        // NaN is an error.
+        let bad = contact([0.0, f64::NAN, 0.0], [0.0, 0.0, 1.0], 0.5);
+        assert!(epsilon(&[one, bad], &com, 0.1, HullMode::Always, &s).is_err());
+    }
+
+    #[test]
+    fn epsilon_is_symmetric_and_scale_free() {
+        // A rigid motion of the whole grasp (contacts and centre of mass) and a change of
+        // length unit (contacts, centre and max radius scaled together) keep epsilon.
+        let a = 0.04;
+        let base = cube_grasp(a, 0.4);
+        let r = a * 1.9;
+        let e0 = eps(&base, Point3::origin(), r);
+        let rot = Rotation3::from_euler_angles(0.3, -1.1, 2.0);
+        let shift = Vector3::new(0.2, -0.1, 0.05);
+        let moved: Vec<_> = base
+            .iter()
+            .map(|c| ContactPoint {
+                point: rot * c.point + shift,
+                normal_in: rot * c.normal_in,
+                mu: c.mu,
+            })
+            .collect();
+        let e1 = eps(&moved, Point3::from(shift), r);
+        // The pyramid turns with its contact only up to its own basis choice, so compare
+        // against the rotation-invariant bounds of the cone's incircle / circumcircle.
+        assert!(
+            (e1.value - e0.value).abs() < 0.1 * e0.value,
+            "{} {}",
+            e0.value,
+            e1.value
+        );
+        let scaled: Vec<_> = base
+            .iter()
+            .map(|c| ContactPoint {
+                point: Point3::from(c.point.coords * 1000.0),
+                ..*c
+            })
+            .collect();
+        let e2 = eps(&scaled, Point3::origin(), r * 1000.0);
+        assert!((e2.value - e0.value).abs() < 1e-9 * e0.value);
+        assert!((e2.volume.unwrap() - e0.volume.unwrap()).abs() < 1e-9 * e0.volume.unwrap());
+        // A symmetric three-finger grasp rotated by 120 degrees about its axis is the
+        // same grasp (the contacts only permute; the pyramid bases are recomputed, so
+        // allow for their orientation).
+        let tri = |phase: f64| -> Vec<ContactPoint> {
+            (0..3)
+                .flat_map(|k| {
+                    let t = phase + k as f64 * 2.0 * PI / 3.0;
+                    let (c, s) = (t.cos(), t.sin());
+                    [
+                        contact([0.04 * c, 0.04 * s, 0.01], [-c, -s, 0.0], 0.6),
+                        contact([0.04 * c, 0.04 * s, -0.01], [-c, -s, 0.0], 0.6),
+                    ]
+                })
+                .collect()
+        };
+        let t0 = eps(&tri(0.0), Point3::origin(), 0.05);
+        let t1 = eps(&tri(2.0 * PI / 3.0), Point3::origin(), 0.05);
+        assert_eq!(t0.status, EpsilonStatus::ForceClosure);
+        assert!((t0.value - t1.value).abs() < 0.1 * t0.value);
+    }
+
+    #[test]
+    fn metric_vector_names() {
+        let m = MetricVector {
+            eps: 0.2,
+            inertia: 1e-3,
+            e_i: 40.0,
+            e_h: [1.0, 2.0, 3.0, 4.0, 5.0, f64::INFINITY],
+            delta: 0.9,
+            u_tau: 12.0,
+            u_g: 0.5,
+        };
+        for name in MetricVector::NAMES {
+            assert!(m.get(name).is_some(), "{name}");
+        }
+        assert_eq!(m.get("E_h_sum"), Some(f64::INFINITY));
+        assert_eq!(m.get("E_h3"), Some(4.0));
+        assert_eq!(m.get("nope"), None);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn epsilon_never_panics_and_agrees_with_the_closure_test(
+            raw in prop::collection::vec(
+                (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -0.5f64..0.5, prop_oneof![Just(0.0), 0.0f64..1.0]),
+                0..9,
+            ),
+            dup in 0usize..3,
+        ) {
+            let mut contacts: Vec<ContactPoint> = raw
+                .iter()
+                .map(|&(x, y, z, j, mu)| {
+                    let d = Vector3::new(x, y, z + 1e-3).normalize();
+                    let n = -d + Vector3::new(j, -j, 0.5 * j);
+                    contact([0.05 * d.x, 0.05 * d.y, 0.05 * d.z], [n.x, n.y, n.z], mu)
+                })
+                .collect();
+            if let Some(c) = contacts.first().copied() {
+                contacts.extend(std::iter::repeat_n(c, dup));
+            }
+            let s = LpSettings::default();
+            let com = Point3::new(0.002, 0.0, -0.001);
+            let fast = epsilon(&contacts, &com, 0.06, HullMode::UnlessNotClosure, &s).unwrap();
+            let full = epsilon(&contacts, &com, 0.06, HullMode::Always, &s).unwrap();
+            prop_assert_eq!(fast.value, full.value);
+            prop_assert!(fast.value == -1.0 || fast.value > 0.0);
+            prop_assert!(full.volume.is_some_and(|v| v >= 0.0));
+            if fast.status == EpsilonStatus::ForceClosure {
+                let w = edge_wrenches(&contacts, &com, 0.06).unwrap();
+                prop_assert_ne!(force_closure_test(&w.wrenches, &s).closure, Closure::No);
+            }
+        }
     }
 }
