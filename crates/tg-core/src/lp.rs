@@ -71,10 +71,7 @@ impl Default for LpSettings {
 impl LpSettings {
     /// The clarabel settings: quiet, limited, and allowing data updates (no presolve).
     pub(crate) fn clarabel(&self) -> DefaultSettings<f64> {
-        let mut s = DefaultSettings::<f64>::default();
-        s.verbose = false;
-        s.max_iter = self.max_iter;
-        s.time_limit = if self.time_limit_s.is_finite() && self.time_limit_s > 0.0 {
+        let time_limit = if self.time_limit_s.is_finite() && self.time_limit_s > 0.0 {
             self.time_limit_s
         } else {
             LpSettings::default().time_limit_s
@@ -84,14 +81,19 @@ impl LpSettings {
         } else {
             LpSettings::default().tol
         };
-        s.tol_feas = tol;
-        s.tol_gap_abs = tol;
-        s.tol_gap_rel = tol;
-        // update_b (the six E_h problems share A) needs the original row structure.
-        s.presolve_enable = false;
-        s.input_sparse_dropzeros = false;
-        s.max_threads = 1;
-        s
+        DefaultSettings::<f64> {
+            verbose: false,
+            max_iter: self.max_iter,
+            time_limit,
+            tol_feas: tol,
+            tol_gap_abs: tol,
+            tol_gap_rel: tol,
+            // update_b (the six E_h problems share A) needs the original row structure.
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            max_threads: 1,
+            ..DefaultSettings::<f64>::default()
+        }
     }
 }
 
@@ -357,7 +359,7 @@ impl GraspLp {
 
     /// Caps every contact's normal force: `n_i <= tau_n` (N).
     pub fn normal_cap(mut self, tau_n: f64) -> Result<Self, LpError> {
-        if !(tau_n >= 0.0) {
+        if tau_n.is_nan() || tau_n < 0.0 {
             return Err(LpError::BadCap(tau_n));
         }
         self.normal_cap = tau_n.is_finite().then_some(tau_n);
@@ -737,7 +739,7 @@ impl UseLocation {
             return Err(LpError::NonFinite("use location"));
         }
         let len = self.normal_out.norm();
-        if !(len > 1e-12) {
+        if !len.is_finite() || len <= 1e-12 {
             return Err(LpError::ZeroDirection("use normal"));
         }
         Ok(self.normal_out / len)
@@ -800,7 +802,7 @@ pub fn e_i(
         return Err(LpError::NonFinite("approach axis"));
     }
     let len = approach.norm();
-    if !(len > 1e-12) {
+    if !len.is_finite() || len <= 1e-12 {
         return Err(LpError::ZeroDirection("approach axis"));
     }
     let torque = approach / len * (inertia_kg_m2 * physics.alpha_impact_rad_s2);
@@ -1291,12 +1293,12 @@ mod tests {
                 let p = Physics { friction_model: model, ..p };
                 let out = e_h(&contacts, Point3::origin(), model, &s).unwrap();
                 let o = &out[g];
-                prop_assert!(o.value.is_nan() == !o.status.is_decided());
+                prop_assert!(o.value.is_nan() != o.status.is_decided());
                 if o.status.is_solved() { prop_assert!(o.value >= -1e-9); }
                 let ei = e_i(&contacts, Point3::origin(), &use_location, &Vector3::z(), 1e-3, &p, &s).unwrap();
-                prop_assert!(ei.value.is_nan() == !ei.status.is_decided());
+                prop_assert!(ei.value.is_nan() != ei.status.is_decided());
                 let ut = u_tau(&contacts, Point3::origin(), &use_location, 0.2, &p, &s).unwrap();
-                prop_assert!(ut.value.is_nan() == !ut.status.is_decided());
+                prop_assert!(ut.value.is_nan() != ut.status.is_decided());
                 if ut.status.is_solved() {
                     // The reaction alone can hold the weight through the centre.
                     prop_assert!(ut.value >= 0.2 * p.gravity_m_s2 * (1.0 - 1e-6));

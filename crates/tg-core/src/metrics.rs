@@ -233,7 +233,7 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
                 "non-simplicial facet with {count} vertices"
             )));
         }
-        volume += simplex.determinant().abs() / 720.0;
+        volume += det6(simplex).abs() / 720.0;
     }
     if facets == 0 || !min_distance.is_finite() {
         return Err(HullError::Qhull("empty hull".into()));
@@ -243,6 +243,35 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
         volume,
         facets,
     })
+}
+
+/// Determinant of a 6 x 6 matrix by Gaussian elimination with partial pivoting.
+fn det6(mut m: Matrix6<f64>) -> f64 {
+    let mut det = 1.0;
+    for c in 0..6 {
+        let (pivot, big) = (c..6).fold((c, 0.0f64), |(p, b), r| {
+            let x = m[(r, c)].abs();
+            if x > b { (r, x) } else { (p, b) }
+        });
+        if big == 0.0 {
+            return 0.0;
+        }
+        if pivot != c {
+            m.swap_rows(pivot, c);
+            det = -det;
+        }
+        let d = m[(c, c)];
+        det *= d;
+        for r in c + 1..6 {
+            let f = m[(r, c)] / d;
+            if f != 0.0 {
+                for k in c + 1..6 {
+                    m[(r, k)] -= f * m[(c, k)];
+                }
+            }
+        }
+    }
+    det
 }
 
 trait KindText {
@@ -675,5 +704,309 @@ mod tests {
                 prop_assert_ne!(force_closure_test(&w.wrenches, &s).closure, Closure::No);
             }
         }
+    }
+}
+
+/// The independent check against scipy (qhull + HiGHS), run when `TGRASP_PYTHON` names
+/// a Python with numpy and scipy; the script is `tests/scipy_check.py`.
+#[cfg(test)]
+mod scipy_check {
+    use super::*;
+    use crate::lp::{LpOutcome, Physics, UseLocation, e_h, e_i, u_tau};
+    use crate::wrench::{ContactFrame, FrictionModel};
+    use nalgebra::Vector3;
+    use serde_json::{Value, json};
+
+    /// splitmix64: a small deterministic generator for the random cases.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+        fn direction(&mut self) -> Vector3<f64> {
+            loop {
+                let v = Vector3::new(
+                    self.range(-1.0, 1.0),
+                    self.range(-1.0, 1.0),
+                    self.range(-1.0, 1.0),
+                );
+                let n = v.norm();
+                if n > 0.1 && n <= 1.0 {
+                    return v / n;
+                }
+            }
+        }
+    }
+
+    struct Case {
+        contacts: Vec<ContactPoint>,
+        com: Point3<f64>,
+        r_max: f64,
+        use_location: UseLocation,
+        approach: Vector3<f64>,
+        inertia: f64,
+        mass: f64,
+    }
+
+    /// Contacts on a random ellipsoid with slightly perturbed inward normals.
+    fn random_case(rng: &mut Rng) -> Case {
+        let scale = rng.range(0.5, 2.0);
+        let axes = Vector3::new(0.04, 0.06, 0.09) * scale;
+        let surface = |rng: &mut Rng| {
+            let d = rng.direction();
+            let k = (d.component_div(&axes)).norm();
+            let p = d / k;
+            let n_out = p.component_div(&axes.component_mul(&axes)).normalize();
+            (p, n_out)
+        };
+        let count = 3 + (rng.next() * 10.0) as usize;
+        let contacts = (0..count)
+            .map(|_| {
+                let (p, n_out) = surface(rng);
+                let n = -n_out + rng.direction() * rng.range(0.0, 0.2);
+                let mu = if rng.next() < 0.05 {
+                    0.0
+                } else {
+                    rng.range(0.1, 1.0)
+                };
+                ContactPoint {
+                    point: Point3::from(p),
+                    normal_in: n,
+                    mu,
+                }
+            })
+            .collect();
+        let mut contacts: Vec<ContactPoint> = contacts;
+        let variant = rng.next();
+        if variant < 0.08 {
+            // Coincident contacts.
+            if let Some(c) = contacts.first().copied() {
+                contacts.push(c);
+                contacts.push(c);
+            }
+        } else if variant < 0.13 {
+            // All normals parallel.
+            let n = rng.direction();
+            for c in &mut contacts {
+                c.normal_in = n;
+            }
+        } else if variant < 0.18 {
+            // No friction anywhere.
+            for c in &mut contacts {
+                c.mu = 0.0;
+            }
+        } else if variant < 0.23 {
+            // All contacts on one half of the object.
+            let side = rng.direction();
+            for c in &mut contacts {
+                if c.point.coords.dot(&side) < 0.0 {
+                    c.point = Point3::from(-c.point.coords);
+                    c.normal_in = -c.normal_in;
+                }
+            }
+        }
+        let com = Point3::from(rng.direction().component_mul(&axes) * rng.range(0.0, 0.2));
+        let r_max = axes.max() + com.coords.norm();
+        let (p, n_out) = surface(rng);
+        Case {
+            contacts,
+            com,
+            r_max,
+            use_location: UseLocation {
+                point: Point3::from(p),
+                normal_out: n_out,
+            },
+            approach: rng.direction(),
+            inertia: rng.range(1e-4, 1e-2),
+            mass: rng.range(0.05, 1.0),
+        }
+    }
+
+    fn v3(v: &Vector3<f64>) -> Value {
+        json!([v.x, v.y, v.z])
+    }
+
+    fn number(v: &Value) -> f64 {
+        match v {
+            Value::String(s) if s == "inf" => f64::INFINITY,
+            Value::String(s) if s == "-inf" => f64::NEG_INFINITY,
+            other => other.as_f64().unwrap_or(f64::NAN),
+        }
+    }
+
+    fn same(a: f64, b: f64, floor: f64) -> bool {
+        if a.is_infinite() || b.is_infinite() {
+            return a == b;
+        }
+        (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(floor)
+    }
+
+    fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
+        let value = number(&theirs[0]);
+        let status = theirs[1].as_str().unwrap_or("?");
+        let status_ok = match status {
+            "optimal" => ours.status.is_solved(),
+            "infeasible" => ours.status == LpStatus::Infeasible,
+            "unbounded" => ours.status == LpStatus::Unbounded,
+            _ => false,
+        };
+        if status_ok && same(ours.value, value, 1e-3) {
+            Ok(())
+        } else {
+            Err(format!(
+                "ours {} {:?}, scipy {value} {status}",
+                ours.value, ours.status
+            ))
+        }
+    }
+
+    #[test]
+    fn scipy_agrees_on_random_contact_sets() {
+        let Some(python) = std::env::var_os("TGRASP_PYTHON") else {
+            println!(
+                "skipped: set TGRASP_PYTHON to a Python with numpy and scipy to run the scipy check"
+            );
+            return;
+        };
+        let count: usize = std::env::var("TGRASP_SCIPY_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1000);
+        let physics = Physics::default();
+        let settings = LpSettings::default();
+        let mut rng = Rng(0x7467_7261_7370_0004);
+        let mut cases = Vec::new();
+        let mut ours = Vec::new();
+        let started = std::time::Instant::now();
+        for _ in 0..count {
+            let c = random_case(&mut rng);
+            let w = edge_wrenches(&c.contacts, &c.com, c.r_max).unwrap();
+            let frames: Vec<ContactFrame> = c
+                .contacts
+                .iter()
+                .enumerate()
+                .map(|(i, k)| ContactFrame::new(k, i).unwrap())
+                .collect();
+            cases.push(json!({
+                "contacts": frames.iter().map(|f| json!({
+                    "p": [f.point.x, f.point.y, f.point.z],
+                    "n": v3(&f.normal), "u": v3(&f.u), "v": v3(&f.v), "mu": f.mu,
+                })).collect::<Vec<_>>(),
+                "com": [c.com.x, c.com.y, c.com.z],
+                "edges": w.wrenches.iter().map(|x| x.iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>(),
+                "use_point": [c.use_location.point.x, c.use_location.point.y, c.use_location.point.z],
+                "use_normal": v3(&c.use_location.normal_out),
+                "approach": v3(&c.approach),
+                "inertia": c.inertia,
+                "mass": c.mass,
+            }));
+            let eps = epsilon_of_wrenches(&w, HullMode::Always, &settings);
+            let model = FrictionModel::Pyramid8;
+            let eh = e_h(&c.contacts, c.com, model, &settings).unwrap();
+            let ei = e_i(
+                &c.contacts,
+                c.com,
+                &c.use_location,
+                &c.approach,
+                c.inertia,
+                &physics,
+                &settings,
+            )
+            .unwrap();
+            let ut = u_tau(
+                &c.contacts,
+                c.com,
+                &c.use_location,
+                c.mass,
+                &physics,
+                &settings,
+            )
+            .unwrap();
+            ours.push((eps, eh, ei, ut));
+        }
+        let ours_s = started.elapsed().as_secs_f64();
+        let input = json!({
+            "physics": {"g": physics.gravity_m_s2, "f_max": physics.f_max_n, "alpha": physics.alpha_impact_rad_s2},
+            "cases": cases,
+        });
+        let path = std::env::temp_dir().join(format!(
+            "tgrasp-scipy-check-{}-{:?}.json",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        std::fs::write(&path, serde_json::to_vec(&input).unwrap()).unwrap();
+        let started = std::time::Instant::now();
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scipy_check.py");
+        let run = std::process::Command::new(python)
+            .arg(script)
+            .arg(&path)
+            .output()
+            .unwrap();
+        let scipy_s = started.elapsed().as_secs_f64();
+        let _ = std::fs::remove_file(&path);
+        assert!(
+            run.status.success(),
+            "scipy_check.py failed: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let out: Value = serde_json::from_slice(&run.stdout).unwrap();
+        let results = out["results"].as_array().unwrap();
+        assert_eq!(results.len(), count);
+
+        let mut failures = Vec::new();
+        let (mut closure, mut lp_solved, mut lp_infeasible) = (0, 0, 0);
+        for (k, (r, (eps, eh, ei, ut))) in results.iter().zip(&ours).enumerate() {
+            let their_eps = number(&r["eps"]);
+            let their_vol = number(&r["volume"]);
+            if eps.value > 0.0 {
+                closure += 1;
+            }
+            if !same(eps.value, their_eps, 1e-9) {
+                failures.push(format!(
+                    "case {k}: epsilon ours {} scipy {their_eps}",
+                    eps.value
+                ));
+            }
+            let vol = eps.volume.unwrap_or(f64::NAN);
+            if !same(vol, their_vol, 1e-12) {
+                failures.push(format!("case {k}: volume ours {vol} scipy {their_vol}"));
+            }
+            let lps = eh
+                .iter()
+                .zip(r["e_h"].as_array().unwrap())
+                .map(|(o, t)| ("E_h", o, t))
+                .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])]);
+            for (name, o, t) in lps {
+                match o.status {
+                    LpStatus::Solved | LpStatus::AlmostSolved => lp_solved += 1,
+                    LpStatus::Infeasible => lp_infeasible += 1,
+                    _ => {}
+                }
+                if let Err(e) = same_lp(o, t) {
+                    failures.push(format!("case {k}: {name}: {e}"));
+                }
+            }
+        }
+        println!(
+            "scipy check: {count} cases, {closure} force closure, {lp_solved} LPs solved, {lp_infeasible} infeasible, {} mismatches (tg-core {ours_s:.1} s, scipy {scipy_s:.1} s)",
+            failures.len()
+        );
+        assert!(
+            failures.is_empty(),
+            "{} mismatches:\n{}",
+            failures.len(),
+            failures.join("\n")
+        );
+        // The check must have exercised both sides of every decision.
+        assert!(closure > count / 20 && closure < count - count / 20);
+        assert!(lp_solved > 0 && lp_infeasible > 0);
     }
 }

@@ -113,7 +113,7 @@ impl ContactFrame {
             });
         }
         let len = contact.normal_in.norm();
-        if !(len > 1e-12) || !len.is_finite() {
+        if !len.is_finite() || len <= 1e-12 {
             return Err(WrenchError::ZeroNormal { index });
         }
         let normal = contact.normal_in / len;
