@@ -6,11 +6,14 @@
 
 pub mod curvature;
 pub mod hand;
+pub mod lp;
 pub mod mass;
 pub mod mesh;
+pub mod metrics;
 pub mod objects;
 pub mod sample;
 pub mod stream;
 pub mod summary;
+pub mod wrench;
 
 pub use mesh::{Mesh, MeshError, TriMesh};

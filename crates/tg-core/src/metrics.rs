@@ -1,0 +1,1012 @@
+//! Grasp quality metrics (thesis 4.3.1, 5.3.3): epsilon here, the LP metrics in
+//! [`crate::lp`], and the metric vector the task functions read.
+//!
+//! **epsilon** is the L1 Ferrari-Canny metric as GraspIt! computes it (thesis 5.3.3:
+//! "the built-in Epsilon metric in GraspIt!"; fact sheet section 6): the convex hull of
+//! the union of the 8 pyramid edge wrenches of every contact (unit normal force each,
+//! torques about the centre of mass divided by the object's max radius, the origin not
+//! added), and epsilon = the smallest distance from the origin to a facet hyperplane,
+//! i.e. the radius of the largest origin-centred ball inside the hull. When the origin
+//! is not strictly inside (not force closure), when there are no contacts or when the
+//! hull cannot be built, epsilon is **-1**, as GraspIt!'s `QualEpsilon` returns.
+//!
+//! Force closure is decided first by a small LP, so that most random grasps, which
+//! are not force closure, never build a hull (thesis 5.3.4). The hull is qhull's
+//! re-entrant library, one instance per call: no global lock.
+
+use nalgebra::{DMatrix, Matrix6, Point3};
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
+
+use crate::lp::{LpSettings, LpStatus};
+use crate::wrench::{ContactPoint, EdgeWrenches, Wrench, WrenchError, edge_wrenches};
+
+/// Margins of the closure LP (weights normalised to sum 1, times the number of
+/// wrenches) within this of 0 are left to the hull to decide.
+const CLOSURE_MARGIN_TOL: f64 = 1e-6;
+
+/// Wrench sets whose smallest / largest singular value is below this span less than 6-D.
+const RANK_TOL: f64 = 1e-9;
+
+/// Force closure as the closure LP decides it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Closure {
+    /// The origin is clearly inside the hull of the wrenches.
+    Yes,
+    /// The origin is clearly not inside (or the wrenches span less than 6-D).
+    No,
+    /// Too close to call, or the LP did not finish: build the hull.
+    Unsure,
+}
+
+/// The result of the force-closure LP.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosureTest {
+    /// The decision.
+    pub closure: Closure,
+    /// `m t*`: the largest `t` with `sum_k lambda_k w_k = 0`, `sum lambda = 1`, every
+    /// `lambda_k >= t`, times the number m of wrenches (1 = equal weights; < 0 = outside).
+    pub margin: f64,
+    /// Smallest over largest singular value of the 6 x m wrench matrix.
+    pub rank_ratio: f64,
+    /// How the LP ended.
+    pub lp_status: LpStatus,
+}
+
+/// Decides whether the origin is strictly inside the convex hull of `wrenches`.
+///
+/// The origin is interior iff the wrenches span R^6 and a combination with every
+/// weight strictly positive sums to zero; the LP `max t` s.t. `W lambda = 0`,
+/// `1^T lambda = 1`, `lambda_k >= t` measures the second, a singular value ratio the first.
+pub fn force_closure_test(wrenches: &[Wrench], settings: &LpSettings) -> ClosureTest {
+    let m = wrenches.len();
+    let no = |lp_status| ClosureTest {
+        closure: Closure::No,
+        margin: f64::NEG_INFINITY,
+        rank_ratio: 0.0,
+        lp_status,
+    };
+    if m < 7 || !wrenches.iter().all(|w| w.iter().all(|x| x.is_finite())) {
+        return no(LpStatus::Infeasible);
+    }
+    // Singular values of the m x 6 matrix itself (not of its Gram matrix, whose
+    // eigenvalues would square the round-off of an exactly 5-D set up to ~1e-8).
+    let sv = DMatrix::from_fn(m, 6, |r, c| wrenches.get(r).map_or(0.0, |w| w[c])).singular_values();
+    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
+        (lo.min(e), hi.max(e))
+    });
+    let rank_ratio = if hi > 0.0 { lo / hi } else { 0.0 };
+    if rank_ratio < RANK_TOL {
+        return ClosureTest {
+            rank_ratio,
+            ..no(LpStatus::Solved)
+        };
+    }
+
+    // Variables: lambda_1..m, t. Rows: 6 equilibrium + 1 normalisation, then m rows
+    // t - lambda_k <= 0.
+    let n = m + 1;
+    let mut ri = Vec::with_capacity(8 * m);
+    let mut cj = Vec::with_capacity(8 * m);
+    let mut v = Vec::with_capacity(8 * m);
+    for (k, w) in wrenches.iter().enumerate() {
+        for (r, &x) in w.iter().enumerate() {
+            if x != 0.0 {
+                ri.push(r);
+                cj.push(k);
+                v.push(x);
+            }
+        }
+        ri.extend([6, 7 + k, 7 + k]);
+        cj.extend([k, k, m]);
+        v.extend([1.0, -1.0, 1.0]);
+    }
+    let a = CscMatrix::new_from_triplets(7 + m, n, ri, cj, v);
+    let p = CscMatrix::<f64>::zeros((n, n));
+    let mut q = vec![0.0; n];
+    if let Some(qt) = q.get_mut(m) {
+        *qt = -1.0;
+    }
+    let mut b = vec![0.0; 7 + m];
+    if let Some(b6) = b.get_mut(6) {
+        *b6 = 1.0;
+    }
+    let cones = [ZeroConeT(7), NonnegativeConeT(m)];
+    let unsure = |lp_status| ClosureTest {
+        closure: Closure::Unsure,
+        margin: f64::NAN,
+        rank_ratio,
+        lp_status,
+    };
+    let Ok(mut solver) = DefaultSolver::new(&p, &q, &a, &b, &cones, settings.clarabel()) else {
+        return unsure(LpStatus::SolverFailed);
+    };
+    solver.solve();
+    let lp_status = match solver.solution.status {
+        SolverStatus::Solved => LpStatus::Solved,
+        SolverStatus::AlmostSolved => LpStatus::AlmostSolved,
+        SolverStatus::MaxIterations => return unsure(LpStatus::MaxIterations),
+        SolverStatus::MaxTime => return unsure(LpStatus::MaxTime),
+        SolverStatus::InsufficientProgress => return unsure(LpStatus::InsufficientProgress),
+        SolverStatus::NumericalError => return unsure(LpStatus::NumericalError),
+        // Infeasible: the origin is not even in the affine hull of the wrenches.
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            return ClosureTest {
+                rank_ratio,
+                ..no(LpStatus::Infeasible)
+            };
+        }
+        // t <= 1/m bounds the LP; anything else is a solver failure.
+        _ => return unsure(LpStatus::SolverFailed),
+    };
+    let margin = solver.solution.x.get(m).copied().unwrap_or(f64::NAN) * m as f64;
+    let closure = if !margin.is_finite() {
+        Closure::Unsure
+    } else if margin < -CLOSURE_MARGIN_TOL {
+        Closure::No
+    } else if margin > CLOSURE_MARGIN_TOL {
+        Closure::Yes
+    } else {
+        Closure::Unsure
+    };
+    ClosureTest {
+        closure,
+        margin,
+        rank_ratio,
+        lp_status,
+    }
+}
+
+/// Why a wrench hull could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HullError {
+    /// A 6-D hull needs at least 7 points.
+    #[error("a 6-D hull needs at least 7 wrenches, got {0}")]
+    TooFewPoints(usize),
+    /// A wrench is NaN or infinite.
+    #[error("a wrench is not finite")]
+    NonFinite,
+    /// qhull failed (for example: the wrenches span less than 6-D).
+    #[error("qhull: {0}")]
+    Qhull(String),
+}
+
+/// The convex hull of a wrench set, as epsilon needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WrenchHull {
+    /// Smallest signed distance from the origin to a facet hyperplane, positive when the
+    /// origin is inside every facet (qhull's `-offset`, unit outward normals).
+    pub min_distance: f64,
+    /// 6-D volume of the hull (in the units of the wrenches).
+    pub volume: f64,
+    /// Number of (triangulated) facets.
+    pub facets: usize,
+}
+
+/// The 6-D convex hull of `wrenches` by qhull (options `Qt`: triangulated output, exact
+/// merges by default in 6-D; no joggle), facet distances from the origin and volume.
+pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
+    if wrenches.len() < 7 {
+        return Err(HullError::TooFewPoints(wrenches.len()));
+    }
+    if !wrenches.iter().all(|w| w.iter().all(|x| x.is_finite())) {
+        return Err(HullError::NonFinite);
+    }
+    let coords: Vec<f64> = wrenches.iter().flat_map(|w| w.iter().copied()).collect();
+    let qh = qhull::Qh::builder()
+        .compute(true)
+        .capture_stderr(true)
+        .qhull_args(["Qt"])
+        .map_err(|e| HullError::Qhull(e.to_string()))?
+        .build_managed(6, coords)
+        .map_err(|e| HullError::Qhull(e.kind_text()))?;
+
+    // The volume is a sum of simplex volumes from an interior point (the centroid of
+    // the input), so it does not need the origin to be inside.
+    let centroid: Wrench = wrenches.iter().sum::<Wrench>() / wrenches.len() as f64;
+    let mut min_distance = f64::INFINITY;
+    let mut volume = 0.0;
+    let mut facets = 0;
+    for facet in qh.facets() {
+        facets += 1;
+        min_distance = min_distance.min(-facet.offset());
+        let Some(vertices) = facet.vertices() else {
+            return Err(HullError::Qhull("facet without vertices".into()));
+        };
+        let mut simplex = Matrix6::<f64>::zeros();
+        let mut count = 0;
+        for vertex in vertices.iter() {
+            let Some(point) = vertex.point() else {
+                return Err(HullError::Qhull("vertex without coordinates".into()));
+            };
+            if count < 6 && point.len() == 6 {
+                for (r, x) in point.iter().enumerate() {
+                    simplex[(r, count)] = x - centroid[r];
+                }
+            }
+            count += 1;
+        }
+        if count != 6 {
+            return Err(HullError::Qhull(format!(
+                "non-simplicial facet with {count} vertices"
+            )));
+        }
+        volume += det6(simplex).abs() / 720.0;
+    }
+    if facets == 0 || !min_distance.is_finite() {
+        return Err(HullError::Qhull("empty hull".into()));
+    }
+    Ok(WrenchHull {
+        min_distance,
+        volume,
+        facets,
+    })
+}
+
+/// Determinant of a 6 x 6 matrix by Gaussian elimination with partial pivoting.
+fn det6(mut m: Matrix6<f64>) -> f64 {
+    let mut det = 1.0;
+    for c in 0..6 {
+        let (pivot, big) = (c..6).fold((c, 0.0f64), |(p, b), r| {
+            let x = m[(r, c)].abs();
+            if x > b { (r, x) } else { (p, b) }
+        });
+        if big == 0.0 {
+            return 0.0;
+        }
+        if pivot != c {
+            m.swap_rows(pivot, c);
+            det = -det;
+        }
+        let d = m[(c, c)];
+        det *= d;
+        for r in c + 1..6 {
+            let f = m[(r, c)] / d;
+            if f != 0.0 {
+                for k in c + 1..6 {
+                    m[(r, k)] -= f * m[(c, k)];
+                }
+            }
+        }
+    }
+    det
+}
+
+trait KindText {
+    fn kind_text(&self) -> String;
+}
+
+impl KindText for qhull::QhError<'_> {
+    fn kind_text(&self) -> String {
+        match &self.error_message {
+            Some(m) => m.lines().next().unwrap_or("").trim().to_string(),
+            None => format!("error {}", self.kind.error_code()),
+        }
+    }
+}
+
+/// How epsilon was settled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpsilonStatus {
+    /// Force closure: epsilon > 0 is the hull's inscribed ball radius.
+    ForceClosure,
+    /// Not force closure: epsilon = -1.
+    NotForceClosure,
+    /// No contacts: epsilon = -1, volume 0.
+    NoContacts,
+    /// The closure LP left it open and qhull could not build the hull: epsilon = -1, volume 0.
+    HullFailed,
+}
+
+/// When the hull (and so the volume) is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HullMode {
+    /// Only when the closure LP does not rule force closure out (the fast default).
+    #[default]
+    UnlessNotClosure,
+    /// Always, so that every grasp gets its hull volume.
+    Always,
+}
+
+/// The epsilon metric of one grasp.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Epsilon {
+    /// L1 epsilon (dimensionless: unit total normal force, torques / max radius); -1 when
+    /// not force closure.
+    pub value: f64,
+    /// 6-D volume of the L1 grasp wrench space; `None` where the hull was skipped.
+    pub volume: Option<f64>,
+    /// The max radius torques were divided by (m); record it with the value.
+    pub torque_normaliser_m: f64,
+    /// How the value was settled.
+    pub status: EpsilonStatus,
+}
+
+/// epsilon of contacts on an object with centre of mass `com` and max radius
+/// `max_radius_m` (largest distance from the centre of mass to a vertex).
+pub fn epsilon(
+    contacts: &[ContactPoint],
+    com: &Point3<f64>,
+    max_radius_m: f64,
+    mode: HullMode,
+    settings: &LpSettings,
+) -> Result<Epsilon, WrenchError> {
+    let w = edge_wrenches(contacts, com, max_radius_m)?;
+    Ok(epsilon_of_wrenches(&w, mode, settings))
+}
+
+/// epsilon of ready-made edge wrenches (see [`epsilon`]).
+pub fn epsilon_of_wrenches(w: &EdgeWrenches, mode: HullMode, settings: &LpSettings) -> Epsilon {
+    let not_closure = |status, volume| Epsilon {
+        value: -1.0,
+        volume,
+        torque_normaliser_m: w.torque_normaliser_m,
+        status,
+    };
+    if w.wrenches.is_empty() {
+        return not_closure(EpsilonStatus::NoContacts, Some(0.0));
+    }
+    let test = force_closure_test(&w.wrenches, settings);
+    if test.closure == Closure::No {
+        let volume = match mode {
+            HullMode::UnlessNotClosure => None,
+            HullMode::Always => Some(wrench_hull(&w.wrenches).map_or(0.0, |h| h.volume)),
+        };
+        return not_closure(EpsilonStatus::NotForceClosure, volume);
+    }
+    match wrench_hull(&w.wrenches) {
+        Err(_) => not_closure(EpsilonStatus::HullFailed, Some(0.0)),
+        Ok(h) if h.min_distance > 0.0 => Epsilon {
+            value: h.min_distance,
+            volume: Some(h.volume),
+            torque_normaliser_m: w.torque_normaliser_m,
+            status: EpsilonStatus::ForceClosure,
+        },
+        Ok(h) => not_closure(EpsilonStatus::NotForceClosure, Some(h.volume)),
+    }
+}
+
+/// The metric vector phi of one (grasp, use location) (thesis 4.3.1), as the task
+/// functions read it. Infeasible LP metrics hold their infinities (U_tau: 0).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MetricVector {
+    /// epsilon (dimensionless; -1 when not force closure).
+    pub eps: f64,
+    /// Rotational inertia about the wrist axis, I (kg m^2).
+    pub inertia: f64,
+    /// Hand effort on impact, E_i (N).
+    pub e_i: f64,
+    /// Hand effort on hold for gravity +x, -x, +y, -y, +z, -z (dimensionless).
+    pub e_h: [f64; 6],
+    /// Momentum discharge efficiency delta, in [0, 1].
+    pub delta: f64,
+    /// Force transmitted to the use point, U_tau (N).
+    pub u_tau: f64,
+    /// Use local geometry, U_g.
+    pub u_g: f64,
+}
+
+impl MetricVector {
+    /// The names [`MetricVector::get`] knows, as task expressions write them.
+    pub const NAMES: [&'static str; 13] = [
+        "eps", "I", "E_i", "E_h_sum", "E_h0", "E_h1", "E_h2", "E_h3", "E_h4", "E_h5", "delta",
+        "U_tau", "U_g",
+    ];
+
+    /// Sum of the six E_h components (+inf when any is infeasible).
+    pub fn e_h_sum(&self) -> f64 {
+        self.e_h.iter().sum()
+    }
+
+    /// A metric by its name (see [`MetricVector::NAMES`]); `None` for an unknown name.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "eps" => self.eps,
+            "I" => self.inertia,
+            "E_i" => self.e_i,
+            "E_h_sum" | "E_h" => self.e_h_sum(),
+            "E_h0" => self.e_h[0],
+            "E_h1" => self.e_h[1],
+            "E_h2" => self.e_h[2],
+            "E_h3" => self.e_h[3],
+            "E_h4" => self.e_h[4],
+            "E_h5" => self.e_h[5],
+            "delta" => self.delta,
+            "U_tau" => self.u_tau,
+            "U_g" => self.u_g,
+            _ => return None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wrench::Wrench;
+    use nalgebra::{Rotation3, Vector3};
+    use proptest::prelude::*;
+    use std::f64::consts::PI;
+
+    fn contact(p: [f64; 3], n: [f64; 3], mu: f64) -> ContactPoint {
+        ContactPoint {
+            point: Point3::from(p),
+            normal_in: Vector3::from(n),
+            mu,
+        }
+    }
+
+    fn unit(k: usize, s: f64) -> Wrench {
+        let mut w = Wrench::zeros();
+        w[k] = s;
+        w
+    }
+
+    fn eps(contacts: &[ContactPoint], com: Point3<f64>, r: f64) -> Epsilon {
+        epsilon(contacts, &com, r, HullMode::Always, &LpSettings::default()).unwrap()
+    }
+
+    /// Six fingers on the faces of a cube of half-side a, each off-centre so that the
+    /// friction torques do not all vanish.
+    fn cube_grasp(a: f64, mu: f64) -> Vec<ContactPoint> {
+        let o = 0.3 * a;
+        vec![
+            contact([a, o, 0.0], [-1.0, 0.0, 0.0], mu),
+            contact([-a, -o, 0.0], [1.0, 0.0, 0.0], mu),
+            contact([0.0, a, o], [0.0, -1.0, 0.0], mu),
+            contact([0.0, -a, -o], [0.0, 1.0, 0.0], mu),
+            contact([o, 0.0, a], [0.0, 0.0, -1.0], mu),
+            contact([-o, 0.0, -a], [0.0, 0.0, 1.0], mu),
+        ]
+    }
+
+    #[test]
+    fn hull_of_the_cross_polytope_and_the_cube() {
+        // The L1 unit ball of R^6: facets x . s = 1 for s in {-1,1}^6, at distance
+        // 1/sqrt(6); volume 2^6 / 6!.
+        let cross: Vec<Wrench> = (0..6).flat_map(|k| [unit(k, 1.0), unit(k, -1.0)]).collect();
+        let h = wrench_hull(&cross).unwrap();
+        assert!((h.min_distance - 1.0 / 6f64.sqrt()).abs() < 1e-12);
+        assert!((h.volume - 64.0 / 720.0).abs() < 1e-12);
+        assert_eq!(h.facets, 64);
+        // The cube [-1, 1]^6: distance 1, volume 2^6 (12 faces, 720 simplices each).
+        let cube: Vec<Wrench> = (0..64u32)
+            .map(|bits| Wrench::from_fn(|k, _| if bits >> k & 1 == 1 { 1.0 } else { -1.0 }))
+            .collect();
+        let h = wrench_hull(&cube).unwrap();
+        assert!((h.min_distance - 1.0).abs() < 1e-12);
+        assert!((h.volume - 64.0).abs() < 1e-9);
+        // Shifted by 2 along x the origin is outside: distance -(2 - 1).
+        let shifted: Vec<Wrench> = cube.iter().map(|w| w + unit(0, 2.0)).collect();
+        let h = wrench_hull(&shifted).unwrap();
+        assert!((h.min_distance + 1.0).abs() < 1e-12);
+        assert!((h.volume - 64.0).abs() < 1e-9);
+        // Flat and too-small sets are errors, not panics.
+        let flat: Vec<Wrench> = cube
+            .iter()
+            .map(|w| Wrench::from_fn(|k, _| if k == 5 { 0.0 } else { w[k] }))
+            .collect();
+        assert!(matches!(wrench_hull(&flat), Err(HullError::Qhull(_))));
+        assert_eq!(wrench_hull(&cross[..6]), Err(HullError::TooFewPoints(6)));
+        let mut nan = cross.clone();
+        nan[3][2] = f64::NAN;
+        assert_eq!(wrench_hull(&nan), Err(HullError::NonFinite));
+    }
+
+    #[test]
+    fn closure_lp_agrees_with_the_hull_on_clear_cases() {
+        let s = LpSettings::default();
+        let cross: Vec<Wrench> = (0..6).flat_map(|k| [unit(k, 1.0), unit(k, -1.0)]).collect();
+        let t = force_closure_test(&cross, &s);
+        assert_eq!(t.closure, Closure::Yes);
+        // Equal weights are optimal for a centrally symmetric set.
+        assert!((t.margin - 1.0).abs() < 1e-6, "{}", t.margin);
+        let shifted: Vec<Wrench> = cross.iter().map(|w| w + unit(2, 1.5)).collect();
+        assert_eq!(force_closure_test(&shifted, &s).closure, Closure::No);
+        let flat: Vec<Wrench> = cross
+            .iter()
+            .map(|w| Wrench::from_fn(|k, _| if k == 4 { 0.0 } else { w[k] }))
+            .collect();
+        let t = force_closure_test(&flat, &s);
+        assert_eq!(t.closure, Closure::No);
+        assert!(t.rank_ratio < 1e-9);
+    }
+
+    #[test]
+    fn epsilon_of_a_six_finger_cube_grasp() {
+        let a = 0.04;
+        let e = eps(&cube_grasp(a, 0.5), Point3::origin(), a * 3f64.sqrt());
+        assert_eq!(e.status, EpsilonStatus::ForceClosure);
+        assert!(e.value > 0.0 && e.value < 1.0, "{}", e.value);
+        assert!(e.volume.unwrap() > 0.0);
+        assert_eq!(e.torque_normaliser_m, a * 3f64.sqrt());
+        // The ball of radius epsilon lies inside the hull of the unit-normal-force edges,
+        // so it cannot exceed the largest edge wrench length.
+        let w = edge_wrenches(&cube_grasp(a, 0.5), &Point3::origin(), a * 3f64.sqrt()).unwrap();
+        let longest = w.wrenches.iter().map(|x| x.norm()).fold(0.0, f64::max);
+        assert!(e.value < longest);
+        // More friction, more robustness; no friction with 6 contacts, no closure.
+        let more = eps(&cube_grasp(a, 1.0), Point3::origin(), a * 3f64.sqrt());
+        assert!(more.value > e.value);
+        let none = eps(&cube_grasp(a, 0.0), Point3::origin(), a * 3f64.sqrt());
+        assert_eq!(none.value, -1.0);
+        assert_eq!(none.status, EpsilonStatus::NotForceClosure);
+    }
+
+    #[test]
+    fn epsilon_is_minus_one_without_closure() {
+        let s = LpSettings::default();
+        let com = Point3::origin();
+        // No contacts, one contact, duplicated contacts.
+        let e = epsilon(&[], &com, 0.1, HullMode::UnlessNotClosure, &s).unwrap();
+        assert_eq!(
+            (e.value, e.status, e.volume),
+            (-1.0, EpsilonStatus::NoContacts, Some(0.0))
+        );
+        let one = contact([0.0, 0.0, -0.05], [0.0, 0.0, 1.0], 0.5);
+        let e = epsilon(&[one], &com, 0.1, HullMode::UnlessNotClosure, &s).unwrap();
+        assert_eq!((e.value, e.volume), (-1.0, None));
+        let e = epsilon(&[one, one, one], &com, 0.1, HullMode::Always, &s).unwrap();
+        assert_eq!(e.value, -1.0);
+        // Two antipodal fingers on a sphere about the centre of mass cannot resist a
+        // torque about their common axis: the wrenches span 5-D.
+        let two = [
+            contact([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0], 1.0),
+            contact([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0),
+        ];
+        let e = epsilon(&two, &com, 0.05, HullMode::Always, &s).unwrap();
+        assert_eq!(
+            (e.value, e.status, e.volume),
+            (-1.0, EpsilonStatus::NotForceClosure, Some(0.0))
+        );
+        // All fingers on one side with parallel normals: every edge wrench has the same
+        // unit normal force, so the hull is flat (volume 0) and nothing pulls down.
+        let at = |k: usize, n: [f64; 3], mu: f64| {
+            contact(
+                [0.01 * k as f64 - 0.02, 0.003 * (k * k) as f64, -0.05],
+                n,
+                mu,
+            )
+        };
+        let parallel: Vec<_> = (0..5).map(|k| at(k, [0.0, 0.1, 1.0], 0.5)).collect();
+        let e = epsilon(&parallel, &com, 0.06, HullMode::Always, &s).unwrap();
+        assert_eq!((e.value, e.volume), (-1.0, Some(0.0)));
+        // Tilted normals, still all pushing up: a 6-D hull that misses the origin.
+        let tilted: Vec<_> = (0..5)
+            .map(|k| {
+                let t = k as f64 * 1.3;
+                at(k, [0.2 * t.cos(), 0.2 * t.sin(), 1.0], 0.3)
+            })
+            .collect();
+        let w = edge_wrenches(&tilted, &com, 0.06).unwrap();
+        assert_eq!(force_closure_test(&w.wrenches, &s).closure, Closure::No);
+        let e = epsilon(&tilted, &com, 0.06, HullMode::Always, &s).unwrap();
+        assert_eq!((e.value, e.status), (-1.0, EpsilonStatus::NotForceClosure));
+        assert!(e.volume.unwrap() > 0.0);
+        let h = wrench_hull(&w.wrenches).unwrap();
+        assert!(h.min_distance < 0.0);
+        // NaN is an error.
+        let bad = contact([0.0, f64::NAN, 0.0], [0.0, 0.0, 1.0], 0.5);
+        assert!(epsilon(&[one, bad], &com, 0.1, HullMode::Always, &s).is_err());
+    }
+
+    #[test]
+    fn epsilon_is_symmetric_and_scale_free() {
+        // A rigid motion of the whole grasp (contacts and centre of mass) and a change of
+        // length unit (contacts, centre and max radius scaled together) keep epsilon.
+        let a = 0.04;
+        let base = cube_grasp(a, 0.4);
+        let r = a * 1.9;
+        let e0 = eps(&base, Point3::origin(), r);
+        let rot = Rotation3::from_euler_angles(0.3, -1.1, 2.0);
+        let shift = Vector3::new(0.2, -0.1, 0.05);
+        let moved: Vec<_> = base
+            .iter()
+            .map(|c| ContactPoint {
+                point: rot * c.point + shift,
+                normal_in: rot * c.normal_in,
+                mu: c.mu,
+            })
+            .collect();
+        let e1 = eps(&moved, Point3::from(shift), r);
+        // The pyramid turns with its contact only up to its own basis choice, so compare
+        // against the rotation-invariant bounds of the cone's incircle / circumcircle.
+        assert!(
+            (e1.value - e0.value).abs() < 0.1 * e0.value,
+            "{} {}",
+            e0.value,
+            e1.value
+        );
+        let scaled: Vec<_> = base
+            .iter()
+            .map(|c| ContactPoint {
+                point: Point3::from(c.point.coords * 1000.0),
+                ..*c
+            })
+            .collect();
+        let e2 = eps(&scaled, Point3::origin(), r * 1000.0);
+        assert!((e2.value - e0.value).abs() < 1e-9 * e0.value);
+        assert!((e2.volume.unwrap() - e0.volume.unwrap()).abs() < 1e-9 * e0.volume.unwrap());
+        // A symmetric three-finger grasp rotated by 120 degrees about its axis is the
+        // same grasp (the contacts only permute; the pyramid bases are recomputed, so
+        // allow for their orientation).
+        let tri = |phase: f64| -> Vec<ContactPoint> {
+            (0..3)
+                .flat_map(|k| {
+                    let t = phase + k as f64 * 2.0 * PI / 3.0;
+                    let (c, s) = (t.cos(), t.sin());
+                    [
+                        contact([0.04 * c, 0.04 * s, 0.01], [-c, -s, 0.0], 0.6),
+                        contact([0.04 * c, 0.04 * s, -0.01], [-c, -s, 0.0], 0.6),
+                    ]
+                })
+                .collect()
+        };
+        let t0 = eps(&tri(0.0), Point3::origin(), 0.05);
+        let t1 = eps(&tri(2.0 * PI / 3.0), Point3::origin(), 0.05);
+        assert_eq!(t0.status, EpsilonStatus::ForceClosure);
+        assert!((t0.value - t1.value).abs() < 0.1 * t0.value);
+    }
+
+    #[test]
+    fn metric_vector_names() {
+        let m = MetricVector {
+            eps: 0.2,
+            inertia: 1e-3,
+            e_i: 40.0,
+            e_h: [1.0, 2.0, 3.0, 4.0, 5.0, f64::INFINITY],
+            delta: 0.9,
+            u_tau: 12.0,
+            u_g: 0.5,
+        };
+        for name in MetricVector::NAMES {
+            assert!(m.get(name).is_some(), "{name}");
+        }
+        assert_eq!(m.get("E_h_sum"), Some(f64::INFINITY));
+        assert_eq!(m.get("E_h3"), Some(4.0));
+        assert_eq!(m.get("nope"), None);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn epsilon_never_panics_and_agrees_with_the_closure_test(
+            raw in prop::collection::vec(
+                (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -0.5f64..0.5, prop_oneof![Just(0.0), 0.0f64..1.0]),
+                0..9,
+            ),
+            dup in 0usize..3,
+        ) {
+            let mut contacts: Vec<ContactPoint> = raw
+                .iter()
+                .map(|&(x, y, z, j, mu)| {
+                    let d = Vector3::new(x, y, z + 1e-3).normalize();
+                    let n = -d + Vector3::new(j, -j, 0.5 * j);
+                    contact([0.05 * d.x, 0.05 * d.y, 0.05 * d.z], [n.x, n.y, n.z], mu)
+                })
+                .collect();
+            if let Some(c) = contacts.first().copied() {
+                contacts.extend(std::iter::repeat_n(c, dup));
+            }
+            let s = LpSettings::default();
+            let com = Point3::new(0.002, 0.0, -0.001);
+            let fast = epsilon(&contacts, &com, 0.06, HullMode::UnlessNotClosure, &s).unwrap();
+            let full = epsilon(&contacts, &com, 0.06, HullMode::Always, &s).unwrap();
+            prop_assert_eq!(fast.value, full.value);
+            prop_assert!(fast.value == -1.0 || fast.value > 0.0);
+            prop_assert!(full.volume.is_some_and(|v| v >= 0.0));
+            if fast.status == EpsilonStatus::ForceClosure {
+                let w = edge_wrenches(&contacts, &com, 0.06).unwrap();
+                prop_assert_ne!(force_closure_test(&w.wrenches, &s).closure, Closure::No);
+            }
+        }
+    }
+}
+
+/// The independent check against scipy (qhull + HiGHS), run when `TGRASP_PYTHON` names
+/// a Python with numpy and scipy; the script is `tests/scipy_check.py`.
+#[cfg(test)]
+mod scipy_check {
+    use super::*;
+    use crate::lp::{LpOutcome, Physics, UseLocation, e_h, e_i, u_tau};
+    use crate::wrench::{ContactFrame, FrictionModel};
+    use nalgebra::Vector3;
+    use serde_json::{Value, json};
+
+    /// splitmix64: a small deterministic generator for the random cases.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+        fn direction(&mut self) -> Vector3<f64> {
+            loop {
+                let v = Vector3::new(
+                    self.range(-1.0, 1.0),
+                    self.range(-1.0, 1.0),
+                    self.range(-1.0, 1.0),
+                );
+                let n = v.norm();
+                if n > 0.1 && n <= 1.0 {
+                    return v / n;
+                }
+            }
+        }
+    }
+
+    struct Case {
+        contacts: Vec<ContactPoint>,
+        com: Point3<f64>,
+        r_max: f64,
+        use_location: UseLocation,
+        approach: Vector3<f64>,
+        inertia: f64,
+        mass: f64,
+    }
+
+    /// Contacts on a random ellipsoid with slightly perturbed inward normals.
+    fn random_case(rng: &mut Rng) -> Case {
+        let scale = rng.range(0.5, 2.0);
+        let axes = Vector3::new(0.04, 0.06, 0.09) * scale;
+        let surface = |rng: &mut Rng| {
+            let d = rng.direction();
+            let k = (d.component_div(&axes)).norm();
+            let p = d / k;
+            let n_out = p.component_div(&axes.component_mul(&axes)).normalize();
+            (p, n_out)
+        };
+        let count = 3 + (rng.next() * 10.0) as usize;
+        let contacts = (0..count)
+            .map(|_| {
+                let (p, n_out) = surface(rng);
+                let n = -n_out + rng.direction() * rng.range(0.0, 0.2);
+                let mu = if rng.next() < 0.05 {
+                    0.0
+                } else {
+                    rng.range(0.1, 1.0)
+                };
+                ContactPoint {
+                    point: Point3::from(p),
+                    normal_in: n,
+                    mu,
+                }
+            })
+            .collect();
+        let mut contacts: Vec<ContactPoint> = contacts;
+        let variant = rng.next();
+        if variant < 0.08 {
+            // Coincident contacts.
+            if let Some(c) = contacts.first().copied() {
+                contacts.push(c);
+                contacts.push(c);
+            }
+        } else if variant < 0.13 {
+            // All normals parallel.
+            let n = rng.direction();
+            for c in &mut contacts {
+                c.normal_in = n;
+            }
+        } else if variant < 0.18 {
+            // No friction anywhere.
+            for c in &mut contacts {
+                c.mu = 0.0;
+            }
+        } else if variant < 0.23 {
+            // All contacts on one half of the object.
+            let side = rng.direction();
+            for c in &mut contacts {
+                if c.point.coords.dot(&side) < 0.0 {
+                    c.point = Point3::from(-c.point.coords);
+                    c.normal_in = -c.normal_in;
+                }
+            }
+        }
+        let com = Point3::from(rng.direction().component_mul(&axes) * rng.range(0.0, 0.2));
+        let r_max = axes.max() + com.coords.norm();
+        let (p, n_out) = surface(rng);
+        Case {
+            contacts,
+            com,
+            r_max,
+            use_location: UseLocation {
+                point: Point3::from(p),
+                normal_out: n_out,
+            },
+            approach: rng.direction(),
+            inertia: rng.range(1e-4, 1e-2),
+            mass: rng.range(0.05, 1.0),
+        }
+    }
+
+    fn v3(v: &Vector3<f64>) -> Value {
+        json!([v.x, v.y, v.z])
+    }
+
+    fn number(v: &Value) -> f64 {
+        match v {
+            Value::String(s) if s == "inf" => f64::INFINITY,
+            Value::String(s) if s == "-inf" => f64::NEG_INFINITY,
+            other => other.as_f64().unwrap_or(f64::NAN),
+        }
+    }
+
+    fn same(a: f64, b: f64, floor: f64) -> bool {
+        if a.is_infinite() || b.is_infinite() {
+            return a == b;
+        }
+        (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(floor)
+    }
+
+    fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
+        let value = number(&theirs[0]);
+        let status = theirs[1].as_str().unwrap_or("?");
+        let status_ok = match status {
+            "optimal" => ours.status.is_solved(),
+            "infeasible" => ours.status == LpStatus::Infeasible,
+            "unbounded" => ours.status == LpStatus::Unbounded,
+            _ => false,
+        };
+        if status_ok && same(ours.value, value, 1e-3) {
+            Ok(())
+        } else {
+            Err(format!(
+                "ours {} {:?}, scipy {value} {status}",
+                ours.value, ours.status
+            ))
+        }
+    }
+
+    #[test]
+    fn scipy_agrees_on_random_contact_sets() {
+        let Some(python) = std::env::var_os("TGRASP_PYTHON") else {
+            println!(
+                "skipped: set TGRASP_PYTHON to a Python with numpy and scipy to run the scipy check"
+            );
+            return;
+        };
+        let count: usize = std::env::var("TGRASP_SCIPY_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1000);
+        let physics = Physics::default();
+        let settings = LpSettings::default();
+        let mut rng = Rng(0x7467_7261_7370_0004);
+        let mut cases = Vec::new();
+        let mut ours = Vec::new();
+        let started = std::time::Instant::now();
+        for _ in 0..count {
+            let c = random_case(&mut rng);
+            let w = edge_wrenches(&c.contacts, &c.com, c.r_max).unwrap();
+            let frames: Vec<ContactFrame> = c
+                .contacts
+                .iter()
+                .enumerate()
+                .map(|(i, k)| ContactFrame::new(k, i).unwrap())
+                .collect();
+            cases.push(json!({
+                "contacts": frames.iter().map(|f| json!({
+                    "p": [f.point.x, f.point.y, f.point.z],
+                    "n": v3(&f.normal), "u": v3(&f.u), "v": v3(&f.v), "mu": f.mu,
+                })).collect::<Vec<_>>(),
+                "com": [c.com.x, c.com.y, c.com.z],
+                "edges": w.wrenches.iter().map(|x| x.iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>(),
+                "use_point": [c.use_location.point.x, c.use_location.point.y, c.use_location.point.z],
+                "use_normal": v3(&c.use_location.normal_out),
+                "approach": v3(&c.approach),
+                "inertia": c.inertia,
+                "mass": c.mass,
+            }));
+            let eps = epsilon_of_wrenches(&w, HullMode::Always, &settings);
+            let model = FrictionModel::Pyramid8;
+            let eh = e_h(&c.contacts, c.com, model, &settings).unwrap();
+            let ei = e_i(
+                &c.contacts,
+                c.com,
+                &c.use_location,
+                &c.approach,
+                c.inertia,
+                &physics,
+                &settings,
+            )
+            .unwrap();
+            let ut = u_tau(
+                &c.contacts,
+                c.com,
+                &c.use_location,
+                c.mass,
+                &physics,
+                &settings,
+            )
+            .unwrap();
+            ours.push((eps, eh, ei, ut));
+        }
+        let ours_s = started.elapsed().as_secs_f64();
+        let input = json!({
+            "physics": {"g": physics.gravity_m_s2, "f_max": physics.f_max_n, "alpha": physics.alpha_impact_rad_s2},
+            "cases": cases,
+        });
+        let path = std::env::temp_dir().join(format!(
+            "tgrasp-scipy-check-{}-{:?}.json",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        std::fs::write(&path, serde_json::to_vec(&input).unwrap()).unwrap();
+        let started = std::time::Instant::now();
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scipy_check.py");
+        let run = std::process::Command::new(python)
+            .arg(script)
+            .arg(&path)
+            .output()
+            .unwrap();
+        let scipy_s = started.elapsed().as_secs_f64();
+        let _ = std::fs::remove_file(&path);
+        assert!(
+            run.status.success(),
+            "scipy_check.py failed: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let out: Value = serde_json::from_slice(&run.stdout).unwrap();
+        let results = out["results"].as_array().unwrap();
+        assert_eq!(results.len(), count);
+
+        let mut failures = Vec::new();
+        let (mut closure, mut lp_solved, mut lp_infeasible) = (0, 0, 0);
+        for (k, (r, (eps, eh, ei, ut))) in results.iter().zip(&ours).enumerate() {
+            let their_eps = number(&r["eps"]);
+            let their_vol = number(&r["volume"]);
+            if eps.value > 0.0 {
+                closure += 1;
+            }
+            if !same(eps.value, their_eps, 1e-9) {
+                failures.push(format!(
+                    "case {k}: epsilon ours {} scipy {their_eps}",
+                    eps.value
+                ));
+            }
+            let vol = eps.volume.unwrap_or(f64::NAN);
+            if !same(vol, their_vol, 1e-12) {
+                failures.push(format!("case {k}: volume ours {vol} scipy {their_vol}"));
+            }
+            let lps = eh
+                .iter()
+                .zip(r["e_h"].as_array().unwrap())
+                .map(|(o, t)| ("E_h", o, t))
+                .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])]);
+            for (name, o, t) in lps {
+                match o.status {
+                    LpStatus::Solved | LpStatus::AlmostSolved => lp_solved += 1,
+                    LpStatus::Infeasible => lp_infeasible += 1,
+                    _ => {}
+                }
+                if let Err(e) = same_lp(o, t) {
+                    failures.push(format!("case {k}: {name}: {e}"));
+                }
+            }
+        }
+        println!(
+            "scipy check: {count} cases, {closure} force closure, {lp_solved} LPs solved, {lp_infeasible} infeasible, {} mismatches (tg-core {ours_s:.1} s, scipy {scipy_s:.1} s)",
+            failures.len()
+        );
+        assert!(
+            failures.is_empty(),
+            "{} mismatches:\n{}",
+            failures.len(),
+            failures.join("\n")
+        );
+        // The check must have exercised both sides of every decision.
+        assert!(closure > count / 20 && closure < count - count / 20);
+        assert!(lp_solved > 0 && lp_infeasible > 0);
+    }
+}
