@@ -5,15 +5,20 @@
 //! face +-z, single edges point to -y. Blades are lofts of polygonal cross
 //! sections in planes `x = const`: the cutting edge is one ring vertex, where
 //! two flat bevel faces meet at the edge angle, so the edge is a true wedge.
-//! Knife handles are separate closed shells whose flat front face touches the
-//! blade's heel face (no shared volume); a dagger or sword is one shell.
+//! A knife's handle is lofted separately, its flat front face against the
+//! blade's flat heel face (in the plane x = 0, no shared volume); the two are
+//! then fused into one shell: the part of the contact plane covered by both
+//! gets no faces, the handle's front face keeps only its part outside the
+//! blade and the heel face its part outside the handle, and the outlines are
+//! joined at their crossing points. A dagger or sword is one loft.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 use super::build::{
-    Builder, Built, Cap, P2, lerp, ring_x, rounded_rect, smoothstep, subdivided_polygon,
+    Builder, Built, Cap, Chart, Loft, P2, lerp, ring_x, rounded_rect, smoothstep,
+    subdivided_polygon,
 };
 
 /// A single-edged blade with a handle.
@@ -116,7 +121,9 @@ impl Knife {
         }
     }
 
-    fn build(&self) -> Option<Built> {
+    /// The knife as one fused shell, or (`fuse == false`) as the two touching
+    /// parts it is the union of.
+    fn build(&self, fuse: bool) -> Option<Built> {
         let mut b = Builder::new();
         let xs = self.ring_xs();
         let rings: Vec<_> = xs
@@ -133,20 +140,31 @@ impl Knife {
             edge.extend(loft.end.first().copied());
         }
         b.cutting_edge(edge);
-        handle(
+        let handle = handle(
             &mut b,
             -self.handle_len,
             0.0,
             self.handle_y,
             self.handle_half,
         )?;
+        if fuse {
+            // The handle's front face looks along +x = y x z, the heel face back.
+            let heel = Chart::Plane {
+                origin: Point3::origin(),
+                e1: Vector3::y(),
+                e2: Vector3::z(),
+            };
+            let front: Vec<usize> = handle.end_cap.collect();
+            let back: Vec<usize> = loft.start_cap.collect();
+            b.fuse(&heel, &front, &back)?;
+        }
         b.finish()
     }
 }
 
 /// A knife handle: a rounded-rectangle loft from `x0` to `x1` (front face flat at
 /// `x1`, where it touches the blade), with a rounded butt and a slight belly.
-fn handle(b: &mut Builder, x0: f64, x1: f64, yc: f64, half: [f64; 2]) -> Option<()> {
+fn handle(b: &mut Builder, x0: f64, x1: f64, yc: f64, half: [f64; 2]) -> Option<Loft> {
     let len = x1 - x0;
     let butt = [
         (0.0, 0.72),
@@ -171,12 +189,11 @@ fn handle(b: &mut Builder, x0: f64, x1: f64, yc: f64, half: [f64; 2]) -> Option<
             )
         })
         .collect();
-    b.loft(&rings, Cap::Flat, Cap::Flat)?;
-    Some(())
+    b.loft(&rings, Cap::Flat, Cap::Flat)
 }
 
 /// Chef's knife, 200 mm blade (20 degree edge, 2 mm spine) on a 125 mm handle.
-pub(super) fn kitchen_knife() -> Option<Built> {
+pub(super) fn kitchen_knife(fuse: bool) -> Option<Built> {
     Knife {
         len: 0.20,
         heel_h: 0.046,
@@ -193,11 +210,11 @@ pub(super) fn kitchen_knife() -> Option<Built> {
         handle_y: 0.034,
         handle_half: [0.0125, 0.0095],
     }
-    .build()
+    .build(fuse)
 }
 
 /// Paring knife, 90 mm blade (18 degree edge, 1.6 mm spine) on a 100 mm handle.
-pub(super) fn paring_knife() -> Option<Built> {
+pub(super) fn paring_knife(fuse: bool) -> Option<Built> {
     Knife {
         len: 0.09,
         heel_h: 0.022,
@@ -214,12 +231,12 @@ pub(super) fn paring_knife() -> Option<Built> {
         handle_y: 0.014,
         handle_half: [0.0105, 0.008],
     }
-    .build()
+    .build(fuse)
 }
 
 /// Meat cleaver, 180 x 90 mm rectangular blade (24 degree edge, 4 mm spine),
 /// square front, 120 mm handle.
-pub(super) fn meat_cleaver() -> Option<Built> {
+pub(super) fn meat_cleaver(fuse: bool) -> Option<Built> {
     Knife {
         len: 0.18,
         heel_h: 0.09,
@@ -236,7 +253,7 @@ pub(super) fn meat_cleaver() -> Option<Built> {
         handle_y: 0.074,
         handle_half: [0.0135, 0.011],
     }
-    .build()
+    .build(fuse)
 }
 
 /// A double-edged, diamond-section blade with guard, grip and pommel.

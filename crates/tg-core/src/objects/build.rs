@@ -1,6 +1,7 @@
 //! Mesh-building primitives of the procedural objects: lofts through rings of
 //! points closed by pole, flat or ridge caps, surfaces of revolution, 2-D
-//! sections and revolution profiles.
+//! sections and revolution profiles, and the fusion of two parts that touch
+//! over a planar (or cylindrical) patch into one surface.
 //!
 //! Winding convention: a loft's rings are counter-clockwise about the direction
 //! in which the loft advances (right-hand rule), so the triangles come out
@@ -11,6 +12,7 @@ use std::ops::Range;
 
 use nalgebra::{Point3, Vector3};
 
+use super::planar;
 use crate::mesh::TriMesh;
 
 /// A point of a 2-D section or profile.
@@ -43,6 +45,47 @@ pub(crate) struct Loft {
     pub ring_base: Vec<u32>,
     /// Vertices of the end cap (apex, centroid or edge points).
     pub end: Vec<u32>,
+    /// All triangles of the loft.
+    pub triangles: Range<usize>,
+    /// Triangles of the start cap.
+    pub start_cap: Range<usize>,
+    /// Triangles of the end cap.
+    pub end_cap: Range<usize>,
+}
+
+/// A developable surface patch with 2-D coordinates, where two parts are fused.
+///
+/// Counter-clockwise in the chart means counter-clockwise about the chart's
+/// normal; a triangle facing the other way is clockwise.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Chart {
+    /// The plane through `origin` with coordinates along `e1` and `e2`; its normal is `e1 x e2`.
+    Plane {
+        /// A point of the plane.
+        origin: Point3<f64>,
+        /// First coordinate axis (unit).
+        e1: Vector3<f64>,
+        /// Second coordinate axis (unit).
+        e2: Vector3<f64>,
+    },
+    /// The cylinder of radius `r` about the x axis, unrolled to `(r theta, x)`
+    /// with `theta` from +y toward +z (kept within `(-pi, pi)`); its normal points outward.
+    CylinderX {
+        /// The radius (m).
+        r: f64,
+    },
+}
+
+impl Chart {
+    fn coords(&self, p: &Point3<f64>) -> P2 {
+        match *self {
+            Self::Plane { origin, e1, e2 } => {
+                let d = p - origin;
+                [d.dot(&e1), d.dot(&e2)]
+            }
+            Self::CylinderX { r } => [r * p.z.atan2(p.y), p.x],
+        }
+    }
 }
 
 /// A procedural object as built: its mesh plus what the generator knows about it.
@@ -50,18 +93,21 @@ pub(crate) struct Loft {
 pub struct Built {
     /// The mesh, in metres, in the object frame.
     pub mesh: TriMesh,
-    /// Triangle ranges of the closed shells; shells share no vertices.
+    /// Triangle ranges of the closed shells (the connected components); shells share no vertices.
     pub shells: Vec<Range<usize>>,
     /// Cutting edges as vertex chains (consecutive vertices joined by a mesh edge).
     pub cutting_edges: Vec<Vec<u32>>,
 }
 
 /// Accumulates closed shells into one mesh.
+///
+/// Fusing parts removes triangles lazily (they are only marked), so that the
+/// triangle ranges of every loft stay valid until [`Builder::finish`].
 #[derive(Debug, Default)]
 pub(crate) struct Builder {
     vertices: Vec<Point3<f64>>,
     triangles: Vec<[u32; 3]>,
-    shells: Vec<Range<usize>>,
+    removed: Vec<bool>,
     cutting_edges: Vec<Vec<u32>>,
 }
 
@@ -112,10 +158,17 @@ impl Builder {
         }
         let first = *ring_base.first()?;
         let last = *ring_base.last()?;
+        let cap0 = self.triangles.len();
         self.cap(rings.first()?, first, start, true)?;
+        let cap1 = self.triangles.len();
         let end = self.cap(rings.last()?, last, end, false)?;
-        self.shells.push(first_triangle..self.triangles.len());
-        Some(Loft { ring_base, end })
+        Some(Loft {
+            ring_base,
+            end,
+            triangles: first_triangle..self.triangles.len(),
+            start_cap: cap0..cap1,
+            end_cap: cap1..self.triangles.len(),
+        })
     }
 
     fn cap(
@@ -211,11 +264,268 @@ impl Builder {
         self.loft(&rings, cap(first, on_axis(first)), cap(last, on_axis(last)))
     }
 
-    /// Finishes the mesh, translated so that its bounding box is centred at the origin.
+    /// The triangles of `tris` whose three corners all satisfy `keep`.
+    pub fn select(&self, tris: Range<usize>, keep: impl Fn(&Point3<f64>) -> bool) -> Vec<usize> {
+        tris.filter(|&t| {
+            self.removed.get(t) != Some(&true)
+                && self.triangles.get(t).is_some_and(|tri| {
+                    tri.iter()
+                        .all(|&v| self.vertices.get(v as usize).is_some_and(&keep))
+                })
+        })
+        .collect()
+    }
+
+    /// The outward area normal (twice the area) of triangle `t`.
+    pub fn area_normal(&self, t: usize) -> Option<Vector3<f64>> {
+        let [a, b, c] = self.corners(t)?;
+        Some((b - a).cross(&(c - a)))
+    }
+
+    fn corners(&self, t: usize) -> Option<[Point3<f64>; 3]> {
+        let tri = self.triangles.get(t)?;
+        let p = |k: usize| self.vertices.get(*tri.get(k)? as usize).copied();
+        Some([p(0)?, p(1)?, p(2)?])
+    }
+
+    /// Fuses two parts that touch over a patch of `chart`: `a` are triangles of
+    /// one part facing along the chart's normal (counter-clockwise in the
+    /// chart), `b` triangles of the other part facing back at it; each set must
+    /// be a disc. Both sets are replaced by a triangulation of the surface of
+    /// the union there: `a`'s region outside `b`'s facing forward, `b`'s region
+    /// outside `a`'s facing back; the contact region itself, inside the union,
+    /// gets no faces.
+    ///
+    /// Where the boundaries cross, the crossing points are new vertices shared
+    /// by both boundaries, and the triangles of the walls beside the split
+    /// boundary edges are split at them. The two regions' boundaries must be in
+    /// general position: `None` if a vertex of one lies within a micrometre of
+    /// the other's boundary, if they do not overlap, or if a set is no disc.
+    /// Volume is conserved exactly: the removed faces of the contact region came
+    /// in coincident opposite pairs.
+    pub fn fuse(&mut self, chart: &Chart, a: &[usize], b: &[usize]) -> Option<()> {
+        const TOL: f64 = 1e-6;
+        self.removed.resize(self.triangles.len(), false);
+        if a.iter()
+            .chain(b)
+            .any(|&t| self.removed.get(t) != Some(&false))
+        {
+            return None;
+        }
+        let loop_a = self.boundary_loop(a)?;
+        let loop_b = self.boundary_loop(b)?;
+        if loop_a.iter().any(|v| loop_b.contains(v)) {
+            return None;
+        }
+        // Local ids: loop_a, then loop_b, then the crossings.
+        let mut ids: Vec<u32> = loop_a.iter().chain(&loop_b).copied().collect();
+        let mut pts: Vec<P2> = ids
+            .iter()
+            .map(|&v| Some(chart.coords(self.vertices.get(v as usize)?)))
+            .collect::<Option<_>>()?;
+        let na = loop_a.len();
+        let p: Vec<usize> = (0..na).collect();
+        let mut q: Vec<usize> = (na..ids.len()).collect();
+        if planar::signed_area(&p, &pts)? <= 0.0 || planar::signed_area(&q, &pts)? >= 0.0 {
+            return None;
+        }
+        // `b` faces back: its loop runs clockwise in the chart.
+        q.reverse();
+        let crossings = planar::crossings(&p, &q, &pts, TOL)?;
+        let first_crossing = ids.len();
+        let mut on_p: Vec<Vec<(f64, usize)>> = vec![Vec::new(); p.len()];
+        let mut on_q: Vec<Vec<(f64, usize)>> = vec![Vec::new(); q.len()];
+        for x in &crossings {
+            let (pa, pb) = (*p.get(x.i)?, *p.get((x.i + 1) % p.len())?);
+            let (a2, b2) = (*pts.get(pa)?, *pts.get(pb)?);
+            pts.push([a2[0] + x.s * (b2[0] - a2[0]), a2[1] + x.s * (b2[1] - a2[1])]);
+            let (a3, b3) = (
+                *self.vertices.get(*ids.get(pa)? as usize)?,
+                *self.vertices.get(*ids.get(pb)? as usize)?,
+            );
+            ids.push(self.push(a3 + (b3 - a3) * x.s)?);
+            let local = pts.len() - 1;
+            on_p.get_mut(x.i)?.push((x.s, local));
+            on_q.get_mut(x.j)?.push((x.t, local));
+        }
+        let mut excluded: Vec<usize> = a.iter().chain(b).copied().collect();
+        excluded.sort_unstable();
+        let p2 = self.splice(&p, &mut on_p, &ids, &excluded)?;
+        let q2 = self.splice(&q, &mut on_q, &ids, &excluded)?;
+        let is_crossing = |v: usize| v >= first_crossing;
+        // (loops facing along the normal, loops facing back); a loop with a hole
+        // is already bridged.
+        let (forward, backward) = if crossings.is_empty() {
+            let inside = |poly: &[usize], other: &[usize]| -> Option<bool> {
+                let mut all = true;
+                for &v in poly {
+                    all &= planar::contains(other, &pts, *pts.get(v)?)?;
+                }
+                Some(all)
+            };
+            if inside(&q2, &p2)? {
+                (vec![planar::bridged(&p2, &q2, &pts)?], Vec::new())
+            } else if inside(&p2, &q2)? {
+                (Vec::new(), vec![planar::bridged(&q2, &p2, &pts)?])
+            } else {
+                return None;
+            }
+        } else {
+            (
+                planar::difference_loops(&p2, &q2, &is_crossing, &pts)?,
+                planar::difference_loops(&q2, &p2, &is_crossing, &pts)?,
+            )
+        };
+        let mut new = Vec::new();
+        for (loops, flip) in [(forward, false), (backward, true)] {
+            for l in loops {
+                let mut tris = planar::triangulate(&l, &pts)?;
+                planar::make_delaunay(&mut tris, &pts)?;
+                for [i, j, k] in tris {
+                    let (vi, vj, vk) = (*ids.get(i)?, *ids.get(j)?, *ids.get(k)?);
+                    new.push(if flip { [vk, vj, vi] } else { [vi, vj, vk] });
+                }
+            }
+        }
+        for &t in &excluded {
+            *self.removed.get_mut(t)? = true;
+        }
+        self.triangles.extend(new);
+        self.removed.resize(self.triangles.len(), false);
+        Some(())
+    }
+
+    /// The boundary of a disc of triangles as one loop of vertices, in the
+    /// direction of the triangles' own edges.
+    fn boundary_loop(&self, tris: &[usize]) -> Option<Vec<u32>> {
+        let mut directed = std::collections::HashSet::new();
+        for &t in tris {
+            let tri = self.triangles.get(t)?;
+            for k in 0..3 {
+                directed.insert((tri[k], tri[(k + 1) % 3]));
+            }
+        }
+        let mut next = std::collections::HashMap::new();
+        for &(u, v) in &directed {
+            if !directed.contains(&(v, u)) && next.insert(u, v).is_some() {
+                return None;
+            }
+        }
+        let start = *next.keys().min()?;
+        let mut out = vec![start];
+        let mut cur = *next.get(&start)?;
+        while cur != start {
+            if out.len() > next.len() {
+                return None;
+            }
+            out.push(cur);
+            cur = *next.get(&cur)?;
+        }
+        // One loop only: the set is a disc.
+        (out.len() == next.len()).then_some(out)
+    }
+
+    /// Inserts the crossings on each edge of `poly` (local ids) into it, and
+    /// splits the mesh triangle outside `excluded` on the other side of that
+    /// edge at the same points.
+    fn splice(
+        &mut self,
+        poly: &[usize],
+        on: &mut [Vec<(f64, usize)>],
+        ids: &[u32],
+        excluded: &[usize],
+    ) -> Option<Vec<usize>> {
+        let mut out = Vec::with_capacity(poly.len() + on.iter().map(Vec::len).sum::<usize>());
+        for (k, &v) in poly.iter().enumerate() {
+            out.push(v);
+            let xs = on.get_mut(k)?;
+            if xs.is_empty() {
+                continue;
+            }
+            xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let w = *poly.get((k + 1) % poly.len())?;
+            let chain: Vec<u32> = std::iter::once(v)
+                .chain(xs.iter().map(|&(_, c)| c))
+                .chain(std::iter::once(w))
+                .map(|l| ids.get(l).copied())
+                .collect::<Option<_>>()?;
+            self.split_edge(&chain, excluded)?;
+            out.extend(xs.iter().map(|&(_, c)| c));
+        }
+        Some(out)
+    }
+
+    /// Splits the one live triangle outside `excluded` that has the edge from
+    /// `chain[0]` to the last of `chain` (either direction) into a fan through
+    /// the chain's inner vertices, which lie on that edge.
+    fn split_edge(&mut self, chain: &[u32], excluded: &[usize]) -> Option<()> {
+        let (&m, &n) = (chain.first()?, chain.last()?);
+        let mut found = None;
+        for (t, tri) in self.triangles.iter().enumerate() {
+            if self.removed.get(t) == Some(&true) || excluded.binary_search(&t).is_ok() {
+                continue;
+            }
+            for k in 0..3 {
+                let (u, v, w) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+                if (u, v) == (m, n) || (u, v) == (n, m) {
+                    if found.is_some() {
+                        return None;
+                    }
+                    found = Some((t, u == m, w));
+                }
+            }
+        }
+        let (t, forward, w) = found?;
+        let ordered: Vec<u32> = if forward {
+            chain.to_vec()
+        } else {
+            chain.iter().rev().copied().collect()
+        };
+        let mut pieces = ordered.windows(2).map(|e| [e[0], e[1], w]);
+        *self.triangles.get_mut(t)? = pieces.next()?;
+        self.triangles.extend(pieces);
+        self.removed.resize(self.triangles.len(), false);
+        Some(())
+    }
+
+    /// Finishes the mesh: drops removed triangles and the vertices only they
+    /// used, orders the triangles by connected shell (first appearance first,
+    /// stable within a shell) and translates the mesh so that its bounding box
+    /// is centred at the origin. `None` if a cutting edge lost a vertex.
     pub fn finish(self) -> Option<Built> {
+        let live: Vec<[u32; 3]> = self
+            .triangles
+            .iter()
+            .enumerate()
+            .filter(|&(t, _)| self.removed.get(t) != Some(&true))
+            .map(|(_, tri)| *tri)
+            .collect();
+        let nv = self.vertices.len();
+        let mut remap = vec![u32::MAX; nv];
+        for &v in live.iter().flatten() {
+            *remap.get_mut(v as usize)? = 0;
+        }
+        let mut vertices = Vec::with_capacity(nv);
+        for (old, r) in remap.iter_mut().enumerate() {
+            if *r == 0 {
+                *r = u32::try_from(vertices.len()).ok()?;
+                vertices.push(*self.vertices.get(old)?);
+            }
+        }
+        let at = |v: u32| remap.get(v as usize).copied().filter(|&r| r != u32::MAX);
+        let tris: Vec<[u32; 3]> = live
+            .iter()
+            .map(|t| Some([at(t[0])?, at(t[1])?, at(t[2])?]))
+            .collect::<Option<_>>()?;
+        let cutting_edges: Vec<Vec<u32>> = self
+            .cutting_edges
+            .iter()
+            .map(|c| c.iter().map(|&v| at(v)).collect::<Option<_>>())
+            .collect::<Option<_>>()?;
+        let (triangles, shells) = by_shell(tris, vertices.len());
         let mut mesh = TriMesh {
-            vertices: self.vertices,
-            triangles: self.triangles,
+            vertices,
+            triangles,
         };
         let (lo, hi) = mesh.bbox()?;
         let c = nalgebra::center(&lo, &hi).coords;
@@ -224,10 +534,50 @@ impl Builder {
         }
         Some(Built {
             mesh,
-            shells: self.shells,
-            cutting_edges: self.cutting_edges,
+            shells,
+            cutting_edges,
         })
     }
+}
+
+/// Groups triangles by connected component (through shared vertices), in
+/// order of first appearance, keeping their order within a component.
+fn by_shell(tris: Vec<[u32; 3]>, nv: usize) -> (Vec<[u32; 3]>, Vec<Range<usize>>) {
+    let mut parent: Vec<usize> = (0..nv).collect();
+    fn root(parent: &mut [usize], mut v: usize) -> usize {
+        while parent[v] != v {
+            parent[v] = parent[parent[v]];
+            v = parent[v];
+        }
+        v
+    }
+    for t in &tris {
+        let r0 = root(&mut parent, t[0] as usize);
+        for &v in &t[1..] {
+            let r = root(&mut parent, v as usize);
+            parent[r] = r0;
+        }
+    }
+    let mut component_of_root = std::collections::HashMap::new();
+    let labels: Vec<usize> = tris
+        .iter()
+        .map(|t| {
+            let r = root(&mut parent, t[0] as usize);
+            let next = component_of_root.len();
+            *component_of_root.entry(r).or_insert(next)
+        })
+        .collect();
+    let count = component_of_root.len();
+    let mut order: Vec<usize> = (0..tris.len()).collect();
+    order.sort_by_key(|&t| labels[t]);
+    let mut shells = Vec::with_capacity(count);
+    let mut start = 0;
+    for c in 0..count {
+        let len = labels.iter().filter(|&&l| l == c).count();
+        shells.push(start..start + len);
+        start += len;
+    }
+    (order.into_iter().map(|t| tris[t]).collect(), shells)
 }
 
 /// The vertex centroid of a ring.

@@ -12,16 +12,22 @@
 //!   cutting edges point to -y, hammer and axe heads extend along y (the axe's
 //!   bit toward +y), the mug's handle is on +y.
 //!
-//! Each shell is a closed, consistently wound (counter-clockwise seen from
-//! outside) 2-manifold of sphere topology with no duplicate vertices. Objects
-//! made of several parts use separate shells that touch in a plane and share
-//! no volume (handle top against a flat head face, blade heel against a
-//! handle's front face), so mass properties may sum the shells.
+//! Every object is one closed, consistently wound (counter-clockwise seen from
+//! outside) 2-manifold shell with no duplicate vertices and no internal faces:
+//! its surface is exactly the boundary of the solid. All are of sphere
+//! topology but the mug (genus 1: its handle is a tube joined to the wall at
+//! both ends). Objects designed as several parts (handle and head, blade and
+//! handle, body and handle) are modelled as parts that touch over a patch and
+//! share no volume, then fused: the faces of the contact region, which would
+//! lie inside the solid, are removed, the rest of each contact face is
+//! re-triangulated and the two outlines are stitched where they meet (see
+//! `Builder::fuse`). The fused mesh encloses exactly the union of the parts.
 //! All geometry is computed from fixed parameters: building is deterministic.
 
 mod blades;
 mod build;
 mod misc;
+mod planar;
 mod tools;
 mod utensils;
 mod vessels;
@@ -83,7 +89,7 @@ static CATALOGUE: [ObjectSpec; 20] = [
         "meat_cleaver",
         "blade",
         Train,
-        "meat cleaver, 180 x 90 mm rectangular blade, 4 mm spine, 24 deg edge, 120 mm handle; 2 shells (blade, handle) touching at the heel plane",
+        "meat cleaver, 180 x 90 mm rectangular blade, 4 mm spine, 24 deg edge, 120 mm handle; 1 shell (blade and handle fused at the heel plane)",
     ),
     spec(
         "dagger",
@@ -101,7 +107,7 @@ static CATALOGUE: [ObjectSpec; 20] = [
         "hammer",
         "tool",
         Train,
-        "cross-peen hammer, 285 mm handle, 108 mm head with chamfered face and peen; 2 shells (handle, head) touching at the head's underside",
+        "cross-peen hammer, 285 mm handle, 108 mm head with chamfered face and peen; 1 shell (handle and head fused at the head's underside)",
     ),
     spec(
         "screwdriver",
@@ -125,7 +131,7 @@ static CATALOGUE: [ObjectSpec; 20] = [
         "mug",
         "container",
         Train,
-        "mug, 95 mm tall, 82 mm across, hollow with a 7.5 mm floor, D handle; 2 shells (body, handle) with the handle's end faces on the body's +y facet plane",
+        "mug, 95 mm tall, 82 mm across, hollow with a 7.5 mm floor, D handle; 1 shell of genus 1 (the handle's ends run into the wall)",
     ),
     spec(
         "spoon",
@@ -143,13 +149,13 @@ static CATALOGUE: [ObjectSpec; 20] = [
         "kitchen_knife",
         "blade",
         Val,
-        "chef's knife, 200 mm blade, 46 mm high, 2 mm spine, 20 deg edge, 125 mm handle; 2 shells (blade, handle) touching at the heel plane",
+        "chef's knife, 200 mm blade, 46 mm high, 2 mm spine, 20 deg edge, 125 mm handle; 1 shell (blade and handle fused at the heel plane)",
     ),
     spec(
         "mallet",
         "tool",
         Val,
-        "club hammer, 260 mm handle, 100 x 45 x 45 mm block head; 2 shells (handle, head) touching at the head's underside",
+        "club hammer, 260 mm handle, 100 x 45 x 45 mm block head; 1 shell (handle and head fused at the head's underside)",
     ),
     spec(
         "beer_bottle",
@@ -173,13 +179,13 @@ static CATALOGUE: [ObjectSpec; 20] = [
         "paring_knife",
         "blade",
         Test,
-        "paring knife, 90 mm blade, 22 mm high, 1.6 mm spine, 18 deg edge, 100 mm handle; 2 shells (blade, handle) touching at the heel plane",
+        "paring knife, 90 mm blade, 22 mm high, 1.6 mm spine, 18 deg edge, 100 mm handle; 1 shell (blade and handle fused at the heel plane)",
     ),
     spec(
         "axe",
         "tool",
         Test,
-        "hatchet, 360 mm handle, 130 mm head with flared bit and a curved 24 deg edge; 2 shells (handle, head) touching at the head's underside",
+        "hatchet, 360 mm handle, 130 mm head with flared bit and a curved 24 deg edge; 1 shell (handle and head fused at the head's underside)",
     ),
     spec(
         "water_bottle",
@@ -218,21 +224,27 @@ pub fn build(name: &str) -> Option<TriMesh> {
 
 /// Builds `name` with its shells and cutting edges; `None` for an unknown name.
 pub fn build_detailed(name: &str) -> Option<Built> {
+    build_as(name, true)
+}
+
+/// Builds `name` fused (`true`, as published) or, for objects made of parts,
+/// as its touching parts in separate shells (`false`).
+fn build_as(name: &str, fuse: bool) -> Option<Built> {
     match name {
-        "kitchen_knife" => blades::kitchen_knife(),
-        "paring_knife" => blades::paring_knife(),
-        "meat_cleaver" => blades::meat_cleaver(),
+        "kitchen_knife" => blades::kitchen_knife(fuse),
+        "paring_knife" => blades::paring_knife(fuse),
+        "meat_cleaver" => blades::meat_cleaver(fuse),
         "dagger" => blades::dagger(),
         "sword" => blades::sword(),
-        "hammer" => tools::hammer(),
-        "mallet" => tools::mallet(),
+        "hammer" => tools::hammer(fuse),
+        "mallet" => tools::mallet(fuse),
         "screwdriver" => tools::screwdriver(),
-        "axe" => tools::axe(),
+        "axe" => tools::axe(fuse),
         "wine_bottle" => vessels::wine_bottle(),
         "beer_bottle" => vessels::beer_bottle(),
         "water_bottle" => vessels::water_bottle(),
         "wine_glass" => vessels::wine_glass(),
-        "mug" => vessels::mug(),
+        "mug" => vessels::mug(fuse),
         "spoon" => utensils::spoon(),
         "wooden_spoon" => utensils::wooden_spoon(),
         "spatula" => utensils::spatula(),

@@ -27,8 +27,24 @@ fn unit_normal(mesh: &TriMesh, t: usize) -> Vector3<f64> {
     mesh.area_normal(t).normalize()
 }
 
+/// Objects designed as two touching parts, now fused into one shell.
+const FUSED: [&str; 7] = [
+    "kitchen_knife",
+    "paring_knife",
+    "meat_cleaver",
+    "hammer",
+    "mallet",
+    "axe",
+    "mug",
+];
+
+/// The genus of each object's surface: the mug's handle is a tube joined to the wall at both ends.
+fn expected_genus(name: &str) -> i64 {
+    i64::from(name == "mug")
+}
+
 /// Every directed edge once, its reverse once; every vertex's link one cycle;
-/// shells contiguous, vertex-disjoint, each of Euler characteristic 2.
+/// one shell, connected through its (manifold) edges, of the expected genus.
 fn check_topology(name: &str, b: &Built) {
     let m = &b.mesh;
     let nv = m.vertices.len();
@@ -36,15 +52,10 @@ fn check_topology(name: &str, b: &Built) {
         m.triangles.iter().flatten().all(|&i| (i as usize) < nv),
         "{name}: index out of range"
     );
-    let mut covered = 0;
-    for r in &b.shells {
-        assert_eq!(r.start, covered, "{name}: shells not contiguous");
-        covered = r.end;
-    }
     assert_eq!(
-        covered,
-        m.triangles.len(),
-        "{name}: shells do not cover the mesh"
+        b.shells,
+        vec![0..m.triangles.len()],
+        "{name}: not exactly one shell covering the mesh"
     );
 
     let mut directed: HashMap<(u32, u32), usize> = HashMap::new();
@@ -104,26 +115,41 @@ fn check_topology(name: &str, b: &Built) {
         );
     }
 
-    let mut owner = vec![usize::MAX; nv];
-    for (s, r) in b.shells.iter().enumerate() {
-        let mut verts = HashSet::new();
-        let mut edges = HashSet::new();
-        for t in &m.triangles[r.clone()] {
-            for k in 0..3 {
-                let v = t[k] as usize;
-                assert!(
-                    owner[v] == usize::MAX || owner[v] == s,
-                    "{name}: vertex {v} shared by shells"
-                );
-                owner[v] = s;
-                verts.insert(v);
-                let (a, c) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
-                edges.insert((a, c));
+    // Connected through edges (each shared by exactly two faces, checked above),
+    // not merely through vertices.
+    let mut by_edge: HashMap<(u32, u32), Vec<usize>> = HashMap::new();
+    for (t, tri) in m.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, c) = (tri[k], tri[(k + 1) % 3]);
+            by_edge.entry((a.min(c), a.max(c))).or_default().push(t);
+        }
+    }
+    let mut seen = vec![false; m.triangles.len()];
+    let mut stack = vec![0];
+    seen[0] = true;
+    while let Some(t) = stack.pop() {
+        let tri = m.triangles[t];
+        for k in 0..3 {
+            let (a, c) = (tri[k], tri[(k + 1) % 3]);
+            for &u in &by_edge[&(a.min(c), a.max(c))] {
+                if !seen[u] {
+                    seen[u] = true;
+                    stack.push(u);
+                }
             }
         }
-        let euler = verts.len() as i64 - edges.len() as i64 + r.len() as i64;
-        assert_eq!(euler, 2, "{name}: shell {s} is not a topological sphere");
     }
+    assert!(
+        seen.iter().all(|&s| s),
+        "{name}: the faces fall apart into several edge-connected pieces"
+    );
+    let euler = nv as i64 - by_edge.len() as i64 + m.triangles.len() as i64;
+    assert_eq!(
+        euler,
+        2 - 2 * expected_genus(name),
+        "{name}: Euler characteristic {euler}, expected genus {}",
+        expected_genus(name)
+    );
 }
 
 /// The smallest distance between two distinct vertices (sweep along x).
@@ -202,20 +228,33 @@ fn find_intersection(m: &TriMesh) -> Option<(usize, usize)> {
 /// Generalised winding number of `p` with respect to the triangles `tris`
 /// (1 inside, 0 outside, 1/2 on the surface).
 fn winding(m: &TriMesh, tris: std::ops::Range<usize>, p: Point3<f64>) -> f64 {
-    tris.map(|t| {
-        let [a, b, c] = m.corners(t).map(|v| v - p);
-        let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
-        let num = a.dot(&b.cross(&c));
-        let den = la * lb * lc + a.dot(&b) * lc + b.dot(&c) * la + c.dot(&a) * lb;
-        // A point in a triangle's plane sees no solid angle of it (on the
-        // triangle itself the sign of zero would make it +-1/2).
-        if num.abs() <= 1e-12 * la * lb * lc {
-            0.0
-        } else {
-            2.0 * num.atan2(den)
-        }
-    })
-    .sum::<f64>()
+    // Plain arithmetic: this runs millions of times in unoptimised test builds.
+    let rel = |v: u32| {
+        let q = &m.vertices[v as usize];
+        [q.x - p.x, q.y - p.y, q.z - p.z]
+    };
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    m.triangles[tris]
+        .iter()
+        .map(|t| {
+            let (a, b, c) = (rel(t[0]), rel(t[1]), rel(t[2]));
+            let (la, lb, lc) = (dot(a, a).sqrt(), dot(b, b).sqrt(), dot(c, c).sqrt());
+            let bxc = [
+                b[1] * c[2] - b[2] * c[1],
+                b[2] * c[0] - b[0] * c[2],
+                b[0] * c[1] - b[1] * c[0],
+            ];
+            let num = dot(a, bxc);
+            let den = la * lb * lc + dot(a, b) * lc + dot(b, c) * la + dot(c, a) * lb;
+            // A point in a triangle's plane sees no solid angle of it (on the
+            // triangle itself the sign of zero would make it +-1/2).
+            if num.abs() <= 1e-12 * la * lb * lc {
+                0.0
+            } else {
+                2.0 * num.atan2(den)
+            }
+        })
+        .sum::<f64>()
         / (4.0 * PI)
 }
 
@@ -227,12 +266,10 @@ fn every_object_is_a_closed_consistently_wound_manifold() {
 }
 
 #[test]
-fn every_shell_has_positive_volume() {
+fn every_object_has_positive_volume() {
     for (s, b) in all() {
-        for r in &b.shells {
-            let v = signed_volume(&b.mesh, r.clone());
-            assert!(v > 1e-8, "{}: shell {r:?} has signed volume {v}", s.name);
-        }
+        let v = signed_volume(&b.mesh, 0..b.mesh.triangles.len());
+        assert!(v > 1e-8, "{}: signed volume {v}", s.name);
     }
 }
 
@@ -262,31 +299,160 @@ fn no_duplicate_vertices() {
 }
 
 #[test]
-fn no_self_intersections_and_no_nested_shells() {
+fn no_self_intersections() {
     for (s, b) in all() {
         if let Some((t, u)) = find_intersection(&b.mesh) {
             panic!("{}: triangles {t} and {u} intersect", s.name);
         }
-        // Touching shells leave vertices on each other's surface (winding 1/2);
-        // a vertex inside another shell would have winding 1.
-        for (i, ri) in b.shells.iter().enumerate() {
-            for (j, rj) in b.shells.iter().enumerate() {
-                if i == j {
-                    continue;
-                }
-                let tris = &b.mesh.triangles[ri.clone()];
-                let step = (tris.len() / 150).max(1);
-                for t in tris.iter().step_by(step) {
-                    let p = b.mesh.vertices[t[0] as usize];
-                    let w = winding(&b.mesh, rj.clone(), p);
-                    assert!(
-                        w < 0.75,
-                        "{}: a vertex of shell {i} is inside shell {j} (w = {w})",
-                        s.name
-                    );
-                }
-            }
+    }
+}
+
+/// The triangles among `tris` that are no boundary of the solid: a point just
+/// outside along the normal is not outside (winding ~0), or a point just
+/// inside is not inside (winding ~1).
+fn internal_faces(m: &TriMesh, tris: impl IntoIterator<Item = usize>) -> Vec<usize> {
+    // Far thinner than any wall of the objects, even near a blade's tip.
+    const DELTA: f64 = 1e-7;
+    let all = 0..m.triangles.len();
+    tris.into_iter()
+        .filter(|&t| {
+            let [a, b, c] = m.corners(t);
+            let centroid = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+            let n = unit_normal(m, t);
+            let outside = winding(m, all.clone(), centroid + n * DELTA);
+            let inside = winding(m, all.clone(), centroid - n * DELTA);
+            outside.abs() > 0.01 || (inside - 1.0).abs() > 0.01
+        })
+        .collect()
+}
+
+/// The sorted corner positions of each triangle, to recognise faces across builds.
+fn face_keys(m: &TriMesh) -> Vec<[[u64; 3]; 3]> {
+    (0..m.triangles.len())
+        .map(|t| {
+            let mut k = m
+                .corners(t)
+                .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]);
+            k.sort_unstable();
+            k
+        })
+        .collect()
+}
+
+/// The faces of `a` that `b` does not have (same corner positions).
+fn faces_not_in(a: &TriMesh, b: &TriMesh) -> Vec<usize> {
+    let other: HashSet<_> = face_keys(b).into_iter().collect();
+    face_keys(a)
+        .into_iter()
+        .enumerate()
+        .filter(|(_, k)| !other.contains(k))
+        .map(|(t, _)| t)
+        .collect()
+}
+
+#[test]
+fn no_internal_faces() {
+    // A spread sample of every object, plus every face of a fused object that
+    // its parts did not have (the re-triangulated contact patches and the
+    // wall faces split at the outlines' crossings).
+    for (s, b) in all() {
+        let m = &b.mesh;
+        let mut tris: Vec<usize> = (0..m.triangles.len())
+            .step_by((m.triangles.len() / 200).max(1))
+            .collect();
+        if FUSED.contains(&s.name) {
+            let parts = build_as(s.name, false).unwrap();
+            let new = faces_not_in(m, &parts.mesh);
+            assert!(new.len() >= 10, "{}: only {} new faces", s.name, new.len());
+            tris.extend(new);
         }
+        let bad = internal_faces(m, tris);
+        assert!(
+            bad.is_empty(),
+            "{}: faces {bad:?} lie inside the solid",
+            s.name
+        );
+    }
+}
+
+#[test]
+fn touching_parts_have_internal_faces_that_the_check_finds() {
+    // The check above must be able to fail: before fusion, the contact faces of
+    // the touching parts lie inside the solid (the mug's parts only had a gap).
+    for name in FUSED.iter().filter(|&&n| n != "mug") {
+        let (parts, fused) = (build_as(name, false).unwrap(), built(name));
+        assert_eq!(parts.shells.len(), 2, "{name}");
+        let gone = faces_not_in(&parts.mesh, &fused.mesh);
+        assert!(
+            !internal_faces(&parts.mesh, gone).is_empty(),
+            "{name}: the contact faces of the parts were not found inside"
+        );
+    }
+}
+
+#[test]
+fn fused_objects_enclose_the_union_of_their_parts() {
+    for name in FUSED {
+        let (parts, fused) = (build_as(name, false).unwrap(), built(name));
+        assert_eq!(
+            parts.shells.len(),
+            2,
+            "{name}: the parts are not two shells"
+        );
+        let sum: f64 = parts
+            .shells
+            .iter()
+            .map(|r| signed_volume(&parts.mesh, r.clone()))
+            .sum();
+        let v = signed_volume(&fused.mesh, 0..fused.mesh.triangles.len());
+        if name == "mug" {
+            // The parts did not touch everywhere: the handle's flat ends stood
+            // up to 0.5 mm off the round wall. Fused, the ends reach the wall,
+            // so the volume changes by at most the two end sections (elliptic,
+            // 4.5 x 6.5 mm half-axes) times that gap.
+            let bound = 2.0 * PI * 0.0045 * 0.0065 * 0.5e-3;
+            assert!((v - sum).abs() <= bound, "mug: {v} vs parts {sum}");
+        } else {
+            // Touching parts: the removed contact faces came in coincident
+            // opposite pairs, so only rounding differs.
+            assert!(
+                (v - sum).abs() <= 1e-12 * sum,
+                "{name}: fused volume {v} vs parts {sum}"
+            );
+        }
+    }
+}
+
+#[test]
+fn repair_and_mass_pipeline_accepts_every_object_as_one_exact_solid() {
+    for (s, b) in all() {
+        let v = signed_volume(&b.mesh, 0..b.mesh.triangles.len());
+        let mesh = crate::Mesh::from_trimesh(s.name, b.mesh).unwrap();
+        let r = &mesh.report;
+        assert!(r.watertight, "{}: not watertight after repair", s.name);
+        assert_eq!(r.shells.len(), 1, "{}: {} shells", s.name, r.shells.len());
+        assert_eq!(r.flipped_shells, 0, "{}: a shell was flipped", s.name);
+        assert_eq!(r.faces_reoriented, 0, "{}: faces reoriented", s.name);
+        assert_eq!(
+            (r.boundary_edges, r.non_manifold_edges),
+            (0, 0),
+            "{}",
+            s.name
+        );
+        let mp = crate::mass::mass_properties(&mesh, 1000.0).unwrap();
+        assert_eq!(
+            mp.method,
+            crate::mass::MassMethod::Exact,
+            "{}: {:?}",
+            s.name,
+            mp.warnings
+        );
+        assert!(
+            (mp.volume_m3 - v).abs() <= 1e-9 * v,
+            "{}: mass volume {} vs mesh volume {v}",
+            s.name,
+            mp.volume_m3
+        );
     }
 }
 
@@ -442,9 +608,12 @@ fn knife_faces_are_flat() {
     for name in ["kitchen_knife", "paring_knife", "meat_cleaver"] {
         let b = built(name);
         let m = &b.mesh;
-        let blade = b.shells[0].clone();
+        // The blade's faces: within 3 mm of its middle plane z = 0 (the
+        // handles' sides are 8 mm and more from it).
+        let blade =
+            (0..m.triangles.len()).filter(|&t| m.corners(t).iter().all(|p| p.z.abs() < 3e-3));
         let mut by_edge: HashMap<(u32, u32), Vec<usize>> = HashMap::new();
-        for t in blade.clone() {
+        for t in blade {
             let tri = m.triangles[t];
             for k in 0..3 {
                 let (a, c) = (tri[k], tri[(k + 1) % 3]);
@@ -452,7 +621,7 @@ fn knife_faces_are_flat() {
             }
         }
         let mut checked = 0;
-        for ts in by_edge.values() {
+        for ts in by_edge.values().filter(|ts| ts.len() == 2) {
             let (n0, n1) = (unit_normal(m, ts[0]), unit_normal(m, ts[1]));
             if n0.z.abs() > 0.99 && n1.z.abs() > 0.99 && n0.z * n1.z > 0.0 {
                 let bend = n0.dot(&n1).clamp(-1.0, 1.0).acos().to_degrees();
@@ -519,65 +688,66 @@ fn split_serialises_lowercase() {
 }
 
 #[test]
-fn mug_is_hollow_and_its_handle_stays_outside_the_body() {
+fn mug_is_hollow_and_its_handle_joins_the_wall() {
     let b = built("mug");
-    assert_eq!(b.shells.len(), 2);
     let m = &b.mesh;
-    let (body, handle) = (b.shells[0].clone(), b.shells[1].clone());
-    let y_max_body = m.triangles[body.clone()]
-        .iter()
-        .flatten()
-        .map(|&i| m.vertices[i as usize].y)
-        .fold(f64::MIN, f64::max);
-    let y_min_handle = m.triangles[handle]
-        .iter()
-        .flatten()
-        .map(|&i| m.vertices[i as usize].y)
-        .fold(f64::MAX, f64::min);
+    let all = 0..m.triangles.len();
+    // The body is the part within the outer wall's radius of the axis; its
+    // axis is the bounding box's centre line in y = z = 0 shifted by the
+    // handle: find it from the body's lowest ring (all at -x).
+    let (lo, hi) = m.bbox().unwrap();
+    let r_out = 0.041;
+    let axis_y = hi.y - 0.030 - 0.0045 - r_out * (PI / 48.0).cos();
+    let axis = |x: f64| Point3::new(x, axis_y, 0.0);
+    let mid = 0.5 * (lo.x + hi.x);
+    // A cavity: the point on the axis at mid-height is outside the material ...
     assert!(
-        y_min_handle >= y_max_body - 1e-12,
-        "handle dips into the body: {y_min_handle} < {y_max_body}"
-    );
-    // A cavity: the point on the axis at mid-height is outside the material.
-    let body_vertices: Vec<Point3<f64>> = m.triangles[body.clone()]
-        .iter()
-        .flatten()
-        .map(|&i| m.vertices[i as usize])
-        .collect();
-    let (lo, hi) = body_vertices
-        .iter()
-        .fold((body_vertices[0], body_vertices[0]), |(l, h), p| {
-            (l.inf(p), h.sup(p))
-        });
-    let axis_mid = nalgebra::center(&lo, &hi);
-    assert!(
-        winding(m, body.clone(), axis_mid).abs() < 1e-6,
+        winding(m, all.clone(), axis(mid)).abs() < 1e-6,
         "the mug has no cavity"
     );
-    // ... while a point inside the wall is inside.
-    let wall = axis_mid + Vector3::new(0.0, 0.0388, 0.0);
-    assert!((winding(m, body.clone(), wall) - 1.0).abs() < 1e-6);
-    // The handle's end faces lie on the body's +y facet plane and stay within a
-    // millimetre of the round wall.
-    let ends: Vec<Point3<f64>> = m.triangles[b.shells[1].clone()]
-        .iter()
-        .flatten()
-        .map(|&i| m.vertices[i as usize])
-        .filter(|p| p.y <= y_min_handle + 1e-12)
-        .collect();
-    assert!(ends.len() > 20, "the handle has no flat end faces");
-    for p in &ends {
-        // Distance from the axis beyond the facet plane: a bound on the gap.
-        let radial = (p - axis_mid).yz().norm() - (y_max_body - axis_mid.y);
+    // ... while points inside the wall and the floor are inside.
+    assert!(
+        (winding(m, all.clone(), axis(mid) + Vector3::new(0.0, -0.0388, 0.0)) - 1.0).abs() < 1e-6
+    );
+    assert!((winding(m, all.clone(), axis(lo.x + 0.004)) - 1.0).abs() < 1e-6);
+    // The handle: material in the tube's middle, a hole between it and the wall.
+    let tube = Point3::new(lo.x + 0.052, hi.y - 0.0045, 0.0);
+    assert!(
+        (winding(m, all.clone(), tube) - 1.0).abs() < 1e-6,
+        "no handle tube"
+    );
+    let gap = Point3::new(lo.x + 0.052, hi.y - 0.020, 0.0);
+    assert!(
+        winding(m, all.clone(), gap).abs() < 1e-6,
+        "the handle has no opening"
+    );
+    // Every vertex lies on the body's surfaces of revolution or out on the
+    // handle: none dips between the outer wall's cylinder and the handle.
+    for p in &m.vertices {
+        let r = (p.y - axis_y).hypot(p.z);
         assert!(
-            radial < 1e-3,
-            "handle end {p:?} is up to {radial} m off the wall"
+            r <= r_out + 1e-9 || p.y - axis_y > r_out * (PI / 48.0).cos() - 1e-9,
+            "{p:?}"
         );
     }
-    // Material volume of a 4.5 mm wall and 7.5 mm floor, well below the full cylinder.
-    let v = signed_volume(m, body);
-    let full = PI * 0.041f64.powi(2) * 0.095;
-    assert!(v > 0.2 * full && v < 0.45 * full, "mug body volume {v}");
+    // The handle's ends sit on the wall: both end rings (20 vertices each) lie
+    // on the outer cylinder, between the body's own vertex columns.
+    let step = 2.0 * PI / 48.0;
+    let on_wall = m
+        .vertices
+        .iter()
+        .filter(|p| {
+            let (dy, r) = (p.y - axis_y, (p.y - axis_y).hypot(p.z));
+            let column = (p.z.atan2(dy) - 0.5 * step) / step;
+            (r - r_out).abs() < 1e-12 && (column - column.round()).abs() > 1e-6
+        })
+        .count();
+    assert_eq!(on_wall, 2 * 20, "handle end vertices on the wall");
+    // Material volume of a 4.5 mm wall and 7.5 mm floor plus the handle, well
+    // below the full cylinder.
+    let v = signed_volume(m, all);
+    let full = PI * r_out.powi(2) * 0.095;
+    assert!(v > 0.2 * full && v < 0.45 * full, "mug volume {v}");
 }
 
 #[test]

@@ -1,16 +1,21 @@
 //! Hand tools: cross-peen hammer, club hammer (mallet), screwdriver, axe.
 //!
 //! Frame: the handle runs along +x toward the working end; heads lie along y.
-//! Heads and handles are separate closed shells: the handle's flat top face
-//! touches a flat face of the head (no shared volume); the screwdriver is one shell.
+//! A head and its handle are lofted separately, the handle's flat top face
+//! against the flat underside of the head (no shared volume), then fused into
+//! one shell: the underside gets a hole exactly the handle's top outline,
+//! stitched to the handle's top ring, and neither face survives inside the
+//! solid. The screwdriver is one loft.
 
 use nalgebra::{Point3, Vector3};
 
-use super::build::{Builder, Built, Cap, ellipse, lerp, place, ring_x, rounded_rect, smoothstep};
+use super::build::{
+    Builder, Built, Cap, Chart, Loft, ellipse, lerp, place, ring_x, rounded_rect, smoothstep,
+};
 
 /// An elliptic handle along +x from 0 to `len`; `half(t)` gives the half-axes
 /// (y, z) at `t = x / len`. The butt at x = 0 is rounded, the top face is flat.
-fn straight_handle(b: &mut Builder, len: f64, half: impl Fn(f64) -> [f64; 2]) -> Option<()> {
+fn straight_handle(b: &mut Builder, len: f64, half: impl Fn(f64) -> [f64; 2]) -> Option<Loft> {
     let butt = [(0.0, 0.82), (0.004, 0.93), (0.01, 0.98), (0.018, 1.0)];
     let mut xs: Vec<(f64, f64)> = butt.to_vec();
     let n = ((len - 0.018) / 0.012).round().max(2.0) as usize;
@@ -22,13 +27,32 @@ fn straight_handle(b: &mut Builder, len: f64, half: impl Fn(f64) -> [f64; 2]) ->
             ring_x(&ellipse(a * s, c * s, 32), x, 0.0, 0.0)
         })
         .collect();
-    b.loft(&rings, Cap::Flat, Cap::Flat)?;
-    Some(())
+    b.loft(&rings, Cap::Flat, Cap::Flat)
+}
+
+/// Fuses a handle's top face (in the plane `x = top`) into the flat face of
+/// `head` that it touches: the head's triangles in that plane facing -x.
+fn fuse_head(b: &mut Builder, handle: &Loft, head: &Loft, top: f64) -> Option<()> {
+    // Head stations are placed by adding and subtracting half-sizes: the
+    // underside is at `top` to rounding, far below a micrometre.
+    let underside: Vec<usize> = b
+        .select(head.triangles.clone(), |p| (p.x - top).abs() < 1e-9)
+        .into_iter()
+        .filter(|&t| b.area_normal(t).is_some_and(|n| n.x < 0.0))
+        .collect();
+    // The handle's top face looks along +x = y x z, the underside back.
+    let plane = Chart::Plane {
+        origin: Point3::new(top, 0.0, 0.0),
+        e1: Vector3::y(),
+        e2: Vector3::z(),
+    };
+    let top_face: Vec<usize> = handle.end_cap.clone().collect();
+    b.fuse(&plane, &top_face, &underside)
 }
 
 /// A head lofted along +y: `(y, half-z, half-x, corner radius)` sections, each a
 /// rounded rectangle centred at `(x_c, y, 0)`. Both ends are flat faces.
-fn head_along_y(b: &mut Builder, x_c: f64, sections: &[[f64; 4]]) -> Option<()> {
+fn head_along_y(b: &mut Builder, x_c: f64, sections: &[[f64; 4]]) -> Option<Loft> {
     let rings: Vec<_> = sections
         .iter()
         .map(|&[y, hz, hx, rc]| {
@@ -41,16 +65,15 @@ fn head_along_y(b: &mut Builder, x_c: f64, sections: &[[f64; 4]]) -> Option<()> 
             )
         })
         .collect();
-    b.loft(&rings, Cap::Flat, Cap::Flat)?;
-    Some(())
+    b.loft(&rings, Cap::Flat, Cap::Flat)
 }
 
 /// Cross-peen hammer: 285 mm wooden handle, 108 mm steel-like head (25 mm
 /// square, chamfered striking face, peen tapering to a 3.6 mm blunt edge).
-pub(super) fn hammer() -> Option<Built> {
+pub(super) fn hammer(fuse: bool) -> Option<Built> {
     let mut b = Builder::new();
     let len = 0.285;
-    straight_handle(&mut b, len, |t| {
+    let handle = straight_handle(&mut b, len, |t| {
         // Full at the butt, a waist, a slight swell under the head.
         let w = 1.0 - 0.16 * (std::f64::consts::PI * t.min(0.9) / 0.9).sin();
         [0.0145 * w + 0.0005 * t, 0.009 * w]
@@ -58,7 +81,7 @@ pub(super) fn hammer() -> Option<Built> {
     let (h, rc) = (0.0125, 0.003);
     let mut s = vec![[-0.045, 0.0105, 0.0105, rc], [-0.0437, 0.0121, 0.0121, rc]];
     // No station at y = 0 or at the handle's half-width, so that no head vertex
-    // lands on a vertex of the handle's top face.
+    // lands on or next to the handle's top outline (fusing needs general position).
     s.extend([-0.042, -0.031, -0.019, -0.006, 0.007, 0.018].map(|y| [y, h, h, rc]));
     s.extend((1..=9).map(|k| {
         let t = k as f64 / 9.0;
@@ -70,16 +93,19 @@ pub(super) fn hammer() -> Option<Built> {
             rc.min(0.7 * hx),
         ]
     }));
-    head_along_y(&mut b, len + h, &s)?;
+    let head = head_along_y(&mut b, len + h, &s)?;
+    if fuse {
+        fuse_head(&mut b, &handle, &head, len)?;
+    }
     b.finish()
 }
 
 /// Club hammer (mallet): 260 mm handle, 100 x 45 x 45 mm block head with
 /// chamfered faces at both ends.
-pub(super) fn mallet() -> Option<Built> {
+pub(super) fn mallet(fuse: bool) -> Option<Built> {
     let mut b = Builder::new();
     let len = 0.26;
-    straight_handle(&mut b, len, |t| {
+    let handle = straight_handle(&mut b, len, |t| {
         let w = 1.0 - 0.1 * (std::f64::consts::PI * t).sin();
         [0.0165 * w, 0.012 * w]
     })?;
@@ -99,7 +125,10 @@ pub(super) fn mallet() -> Option<Built> {
     .iter()
     .map(|&(y, e)| [y, e, e, rc])
     .collect();
-    head_along_y(&mut b, len + h, &s)?;
+    let head = head_along_y(&mut b, len + h, &s)?;
+    if fuse {
+        fuse_head(&mut b, &handle, &head, len)?;
+    }
     b.finish()
 }
 
@@ -162,10 +191,10 @@ pub(super) fn screwdriver() -> Option<Built> {
 
 /// Hatchet: 360 mm handle with a knob, 130 mm head (poll, eye block, flared
 /// bit) whose bit ends in a curved 24 degree cutting edge (a ridge cap).
-pub(super) fn axe() -> Option<Built> {
+pub(super) fn axe(fuse: bool) -> Option<Built> {
     let mut b = Builder::new();
     let len = 0.36;
-    straight_handle(&mut b, len, |t| {
+    let handle = straight_handle(&mut b, len, |t| {
         let knob = 0.25 * (-((t - 0.03) / 0.035).powi(2)).exp();
         [
             0.0165 * (1.0 + knob),
@@ -219,7 +248,10 @@ pub(super) fn axe() -> Option<Built> {
             Point3::new(x, y_edge - kappa * (x - x_mid).powi(2), 0.0)
         })
         .collect();
-    let loft = b.loft(&rings, Cap::Flat, Cap::Ridge { edge, map })?;
-    b.cutting_edge(loft.end);
+    let head = b.loft(&rings, Cap::Flat, Cap::Ridge { edge, map })?;
+    b.cutting_edge(head.end.clone());
+    if fuse {
+        fuse_head(&mut b, &handle, &head, xb)?;
+    }
     b.finish()
 }

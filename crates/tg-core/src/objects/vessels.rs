@@ -2,13 +2,17 @@
 //! glass with a hollow bowl and a mug with a real cavity and a handle.
 //!
 //! Frame: the symmetry axis is +x, pointing up (the bottom of the vessel is
-//! at -x); all are surfaces of revolution. The mug's handle is on +y.
+//! at -x); all are surfaces of revolution. The mug's handle is on +y, a tube
+//! whose two ends are stitched into holes in the body's outer wall: the mug
+//! is one closed shell of genus 1.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use nalgebra::{Point3, Vector3};
 
-use super::build::{Builder, Built, Cap, P2, Profile, ellipse, lerp, place, smoothstep};
+use super::build::{
+    Builder, Built, Cap, Chart, Loft, P2, Profile, ellipse, lerp, place, smoothstep,
+};
 
 /// Segments around the axis.
 const AROUND: usize = 48;
@@ -117,50 +121,106 @@ pub(super) fn wine_glass() -> Option<Built> {
 }
 
 /// Mug: 95 mm tall, 82 mm across, 4.5 mm walls, 7.5 mm floor, with a D-shaped
-/// handle. Two shells: the revolved body and the handle, a swept elliptic tube
-/// whose flat end faces lie in the plane of the body's outermost +y facet
-/// (touching it; up to ~0.5 mm gap toward the ends' sides, where the round wall
-/// falls away).
-pub(super) fn mug() -> Option<Built> {
+/// handle, as one shell: the handle, a swept elliptic tube, runs into the
+/// outer wall, its end rings lying on the wall's cylinder and shared with the
+/// triangulated wall patches around them.
+///
+/// With `fuse == false` it is the two shells the handle was first made of: the
+/// body and a handle with flat end faces in the plane of the body's outermost
+/// +y facet (touching it; up to ~0.5 mm gap toward the ends' sides, where the
+/// round wall falls away).
+pub(super) fn mug(fuse: bool) -> Option<Built> {
     let (r_out, r_in, height, floor) = (0.041, 0.0365, 0.095, 0.0075);
+    let (fillet, wall_segs) = (0.0045, 14);
     let lip = 0.5 * (r_out - r_in);
     let p = Profile::start([0.0, 0.0])
-        .line([0.0, r_out - 0.0045], 6)
-        .arc([0.0045, r_out - 0.0045], 0.0045, PI, FRAC_PI_2, 5)
-        .line([height, r_out], 14)
+        .line([0.0, r_out - fillet], 6)
+        .arc([fillet, r_out - fillet], fillet, PI, FRAC_PI_2, 5)
+        .line([height, r_out], wall_segs)
         .arc([height, r_in + lip], lip, FRAC_PI_2, -FRAC_PI_2, 4)
         .line([floor + 0.004, r_in], 14)
         .arc([floor + 0.004, r_in - 0.004], 0.004, FRAC_PI_2, PI, 4)
         .line([floor, 0.0], 6);
     let mut b = Builder::new();
     // A half-step phase puts a facet, not a vertex, at +y: its plane is y = y0.
-    b.revolve(&p.pts, AROUND, PI / AROUND as f64)?;
+    let body = b.revolve(&p.pts, AROUND, PI / AROUND as f64)?;
     let y0 = r_out * (PI / AROUND as f64).cos();
-    handle(&mut b, y0)?;
+    let h = MugHandle {
+        xc: 0.052,
+        a: 0.029,
+        reach: 0.030,
+        half: [0.0045, 0.0065],
+        rings: 36,
+    };
+    let handle = h.build(&mut b, y0, fuse.then_some(r_out))?;
+    if fuse {
+        let wall = Chart::CylinderX { r: r_out };
+        // Wall cells around each end: a ring spacing and a facet beyond the
+        // end's extent, so that the hole lies strictly inside the patch.
+        let (dx, dth) = ((height - fillet) / wall_segs as f64, TAU / AROUND as f64);
+        let th = (h.half[1] / r_out).asin() + dth;
+        for (cap, x_end) in [
+            (&handle.start_cap, h.xc - h.a),
+            (&handle.end_cap, h.xc + h.a),
+        ] {
+            let reach_x = h.half[0] + dx;
+            let patch = b.select(body.triangles.clone(), |p| {
+                (p.y.hypot(p.z) - r_out).abs() < 1e-9
+                    && p.z.atan2(p.y).abs() <= th
+                    && (p.x - x_end).abs() <= reach_x
+            });
+            let end: Vec<usize> = cap.clone().collect();
+            b.fuse(&wall, &patch, &end)?;
+        }
+    }
     b.finish()
 }
 
 /// The mug handle: an elliptic tube along half an ellipse in the xy-plane, from
 /// `(xc - a, y0)` out to `(xc, y0 + reach)` and back to `(xc + a, y0)`.
-fn handle(b: &mut Builder, y0: f64) -> Option<()> {
-    let (xc, a, reach, w_n, w_z, k) = (0.052, 0.029, 0.030, 0.0045, 0.0065, 36);
-    let section = ellipse(w_n, w_z, 20);
-    let rings: Vec<_> = (0..=k)
-        .map(|i| {
-            let phi = -FRAC_PI_2 + PI * i as f64 / k as f64;
-            // Exact ends, so the end faces lie in the plane y = y0.
-            let (s, c) = match i {
-                0 => (-1.0, 0.0),
-                _ if i == k => (1.0, 0.0),
-                _ => phi.sin_cos(),
-            };
-            let centre = Point3::new(xc + a * s, y0 + reach * c, 0.0);
-            let t = Vector3::new(a * c, -reach * s, 0.0).normalize();
-            // (u, v) = (z x t, z): u x v = t, the sweep direction.
-            let n = Vector3::new(-t.y, t.x, 0.0);
-            place(&section, centre, n, Vector3::z())
-        })
-        .collect();
-    b.loft(&rings, Cap::Flat, Cap::Flat)?;
-    Some(())
+struct MugHandle {
+    /// Height of the handle's middle (m).
+    xc: f64,
+    /// Half the distance between the ends (m).
+    a: f64,
+    /// How far the middle stands off the wall (m).
+    reach: f64,
+    /// Half-axes of the tube's section: in the sweep plane, across it (m).
+    half: [f64; 2],
+    /// Rings along the sweep, less one.
+    rings: usize,
+}
+
+impl MugHandle {
+    /// Lofts the tube; with `onto == Some(r)` its end rings are moved along
+    /// the sweep direction (+-y there) onto the cylinder of radius `r` about
+    /// the x axis, else they stay flat in the plane `y = y0`.
+    fn build(&self, b: &mut Builder, y0: f64, onto: Option<f64>) -> Option<Loft> {
+        let (xc, a, reach, k) = (self.xc, self.a, self.reach, self.rings);
+        let section = ellipse(self.half[0], self.half[1], 20);
+        let rings: Vec<_> = (0..=k)
+            .map(|i| {
+                let phi = -FRAC_PI_2 + PI * i as f64 / k as f64;
+                // Exact ends, so the end faces lie in the plane y = y0.
+                let (s, c) = match i {
+                    0 => (-1.0, 0.0),
+                    _ if i == k => (1.0, 0.0),
+                    _ => phi.sin_cos(),
+                };
+                let centre = Point3::new(xc + a * s, y0 + reach * c, 0.0);
+                let t = Vector3::new(a * c, -reach * s, 0.0).normalize();
+                // (u, v) = (z x t, z): u x v = t, the sweep direction.
+                let n = Vector3::new(-t.y, t.x, 0.0);
+                let ring = place(&section, centre, n, Vector3::z());
+                match onto {
+                    Some(r) if i == 0 || i == k => ring
+                        .into_iter()
+                        .map(|p| Point3::new(p.x, (r * r - p.z * p.z).max(0.0).sqrt(), p.z))
+                        .collect(),
+                    _ => ring,
+                }
+            })
+            .collect();
+        b.loft(&rings, Cap::Flat, Cap::Flat)
+    }
 }
