@@ -20,6 +20,8 @@ pub enum Command {
     Mesh(MeshArgs),
     /// Write the built-in objects as OFF files plus a TOML catalogue.
     Objects(ObjectsArgs),
+    /// Load a hand and print every link's pose in the palm frame for a DoF vector.
+    Hand(HandArgs),
 }
 
 /// How to scale a mesh from file units to metres.
@@ -60,6 +62,23 @@ pub struct ObjectsArgs {
     #[arg(long, default_value_t = tg_core::mass::DEFAULT_DENSITY_KG_M3)]
     pub density: f64,
     /// Print the reports as a JSON array instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen hand`.
+#[derive(Debug, Args)]
+pub struct HandArgs {
+    /// `barrett`, `parallel-jaw`, a TOML hand description or a URDF file.
+    #[arg(long, default_value = "barrett")]
+    pub hand: String,
+    /// TOML sidecar of a URDF hand (couplings, closing directions, materials).
+    #[arg(long)]
+    pub sidecar: Option<PathBuf>,
+    /// DoF values, comma separated, in the hand's units (rad or m); default: open.
+    #[arg(long, allow_hyphen_values = true)]
+    pub dofs: Option<String>,
+    /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }

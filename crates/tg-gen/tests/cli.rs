@@ -157,3 +157,53 @@ fn objects_writes_meshes_and_a_catalogue() {
     );
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn hand_prints_link_poses_and_rejects_bad_dofs() {
+    let out = tg_gen()
+        .args(["hand", "--hand", "barrett", "--dofs", "0.5,1,1,1", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["dofs"].as_array().unwrap().len(), 4);
+    assert_eq!(v["dofs"][0]["value"], 0.5);
+    let links = v["links"].as_array().unwrap();
+    assert!(links.len() >= 10);
+    for link in links {
+        let q: Vec<f64> = link["quaternion_wxyz"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+    let jaw = tg_gen()
+        .args(["hand", "--hand", "parallel-jaw", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        jaw.status.success(),
+        "{}",
+        String::from_utf8_lossy(&jaw.stderr)
+    );
+
+    let bad = tg_gen()
+        .args(["hand", "--dofs", "0,1,x,1"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("'x' is not a number"));
+    let short = tg_gen().args(["hand", "--dofs", "0,1"]).output().unwrap();
+    assert!(!short.status.success());
+    let unknown = tg_gen()
+        .args(["hand", "--hand", "shadow"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("shadow"));
+}

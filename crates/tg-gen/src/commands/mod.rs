@@ -1,5 +1,6 @@
 //! The subcommands' implementations.
 
+mod hand;
 mod mesh;
 mod objects;
 
@@ -10,5 +11,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Mesh(args) => mesh::run(&args),
         Command::Objects(args) => objects::run(&args),
+        Command::Hand(args) => hand::run(&args),
     }
 }
