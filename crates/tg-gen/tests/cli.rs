@@ -173,7 +173,7 @@ fn hand_prints_link_poses_and_rejects_bad_dofs() {
     assert_eq!(v["dofs"].as_array().unwrap().len(), 4);
     assert_eq!(v["dofs"][0]["value"], 0.5);
     let links = v["links"].as_array().unwrap();
-    assert!(links.len() >= 10);
+    assert_eq!(links.len(), 9, "palm, 2 knuckles, 3 proximal and 3 distal links");
     for link in links {
         let q: Vec<f64> = link["quaternion_wxyz"]
             .as_array()
