@@ -1,0 +1,1175 @@
+//! The grasp policy GP(p0, O) of thesis 4.1.1.1 and 5.3.2: from a pregrasp with the
+//! fingers open, advance along the approach direction to the first contact, close every
+//! finger until it touches or reaches its limit, and collect the contacts.
+//!
+//! How each phase is done (GraspIt!'s procedures are in the reference sheet, section 4):
+//!
+//! 1. **Placement.** The palm goes to the pregrasp pose (object frame), posture DoFs (the
+//!    Barrett spread) to the pregrasp value, closing DoFs open. If any link overlaps the
+//!    object (meets a triangle, or lies inside a closed mesh), the hand backs off along
+//!    -approach in steps of [`GraspConfig::backoff_step`] until free, as GraspIt!'s
+//!    `findInitialContact`; past [`GraspConfig::max_backoff`] the result is
+//!    [`GraspStatus::StartInCollision`].
+//! 2. **Approach.** Every link shape is swept along +approach with parry's linear shape
+//!    cast against the object's triangle mesh (exact time of impact, so no thin part can
+//!    be tunnelled through); the hand moves to the earliest impact, stopping a quarter of
+//!    the contact threshold short. No impact before the hand has passed the object (or
+//!    [`GraspConfig::max_approach`]) gives [`GraspStatus::Missed`].
+//! 3. **Closing.** All closing DoFs advance together at one unit (rad or m) per unit of a
+//!    common time `s`, as GraspIt!'s autoGrasp with its default DoF velocities. Each
+//!    (moving link, object) and (link, link) pair is advanced by *conservative
+//!    advancement*: with `d` the current distance and `B` a bound on how fast any point
+//!    of the pair can move per unit `s`, the pair cannot meet before `s + d / B`. `B`
+//!    sums, over the moving joints from the palm to the link, |joint rate| times a lever
+//!    arm that holds in every configuration (chain lengths plus the link's bounding
+//!    sphere). This is exact in the sense the approach is (a pair is never advanced past
+//!    its first contact, whatever the geometry's thickness) and it handles every joint
+//!    chain: a Barrett distal link turns about two parallel axes at once while its
+//!    proximal joint still moves, which is no single fixed-centre rotation, so parry's
+//!    `cast_shapes_nonlinear` cannot express it. A pair closer than half the contact
+//!    threshold is a contact unless the link is clearly moving away from it (GraspIt!'s
+//!    `contactsPreventMotion`).
+//!    Stop rules (sheet 1.5): a contact on a link stops the moving joints from the palm to
+//!    that link. With a breakaway DoF only those joints stop and the DoF's other joints
+//!    keep closing (a Barrett proximal contact lets the distal joint wrap on); without
+//!    breakaway the whole DoF stops. Self-collisions (pairs the hand enables, and not
+//!    already within the threshold in the open hand, as GraspIt!'s load-time rule) stop
+//!    fingers the same way.
+//! 4. **Contacts.** parry contact manifolds of every link shape against the mesh with the
+//!    contact threshold as prediction: a face lying on the object gives the clipped patch
+//!    corners, not one point. Points closer than the threshold are contacts. Duplicates
+//!    within [`GraspConfig::merge_radius`] on both bodies (same link) are merged keeping
+//!    the closer pair, as GraspIt!'s `CONTACT_DUPLICATE_THRESHOLD`. Each contact gets the
+//!    static friction coefficient of (link material, object material) from the
+//!    [`FrictionTable`].
+//!
+//! Everything is deterministic (single-threaded, no hashing-order dependence): the same
+//! inputs give bit-identical outcomes.
+
+pub mod friction;
+mod parry;
+#[cfg(test)]
+mod tests;
+
+use nalgebra::{Isometry3, Point3, Translation3, Unit, Vector3};
+
+pub use friction::FrictionTable;
+
+use crate::hand::{Closing as ClosingDir, Hand, HandError, JointKind};
+use crate::mesh::TriMesh;
+use crate::sample::{Pose, Pregrasp};
+use parry::{LinkShape, ObjectShape, RawContact};
+
+/// GraspIt!'s contact threshold, 0.2 mm (reference sheet 4, `Contact::THRESHOLD`).
+pub const DEFAULT_CONTACT_THRESHOLD: f64 = 0.2e-3;
+
+/// GraspIt!'s duplicate-contact radius, 3 mm (`CONTACT_DUPLICATE_THRESHOLD`).
+pub const DEFAULT_MERGE_RADIUS: f64 = 3e-3;
+
+/// The default object material: the thesis assumes hard plastic objects (5.3.3).
+pub const DEFAULT_OBJECT_MATERIAL: &str = "plastic";
+
+/// A failure to set up or run the grasp policy (bad input, never a grasp outcome).
+#[derive(Debug, thiserror::Error)]
+pub enum GraspError {
+    /// The object mesh cannot be used (non-finite vertex, index out of range, no area).
+    #[error("object mesh: {0}")]
+    BadMesh(String),
+    /// A hand shape that parry cannot represent.
+    #[error("hand: {0}")]
+    BadHand(String),
+    /// The hand rejected a DoF vector.
+    #[error(transparent)]
+    Hand(#[from] HandError),
+    /// The pregrasp is not usable (non-finite pose, non-unit rotation, spread outside [0, 1]).
+    #[error("pregrasp: {0}")]
+    BadPregrasp(String),
+    /// A material missing from the friction table.
+    #[error("unknown material '{name}' (not in the friction table)")]
+    UnknownMaterial {
+        /// The material name (or pair).
+        name: String,
+    },
+    /// A configuration value out of range.
+    #[error("{name} = {value}: {reason}")]
+    InvalidConfig {
+        /// The setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        reason: &'static str,
+    },
+    /// A collision query parry does not support for these shapes.
+    #[error("collision query failed: {0}")]
+    Query(String),
+}
+
+/// Settings of the grasp policy (SI units).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspConfig {
+    /// Pairs closer than this are in contact (m); GraspIt!'s 0.2 mm.
+    pub contact_threshold: f64,
+    /// Contacts of one link closer than this on both bodies are merged (m); 3 mm.
+    pub merge_radius: f64,
+    /// The longest approach travel (m); infinite means "until the hand has passed the object".
+    pub max_approach: f64,
+    /// The longest back-off from a pregrasp in collision (m).
+    pub max_backoff: f64,
+    /// The back-off step (m).
+    pub backoff_step: f64,
+    /// Static friction coefficients by material.
+    pub friction: FrictionTable,
+    /// A cap on pair distance evaluations while closing, so no input can loop for long.
+    pub max_evaluations: usize,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self {
+            contact_threshold: DEFAULT_CONTACT_THRESHOLD,
+            merge_radius: DEFAULT_MERGE_RADIUS,
+            max_approach: f64::INFINITY,
+            // GraspIt!'s findInitialContact(200 mm) backs off in moveDist/2 steps; finer
+            // steps keep the start closer to the pregrasp.
+            max_backoff: 0.2,
+            backoff_step: 0.01,
+            friction: FrictionTable::graspit(),
+            max_evaluations: 20_000,
+        }
+    }
+}
+
+impl GraspConfig {
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), GraspError> {
+        let check = |name: &'static str, value: f64, ok: bool, reason: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(GraspError::InvalidConfig {
+                    name,
+                    value,
+                    reason,
+                })
+            }
+        };
+        let t = self.contact_threshold;
+        check(
+            "contact_threshold",
+            t,
+            t.is_finite() && t > 0.0,
+            "must be a positive finite length (m)",
+        )?;
+        let r = self.merge_radius;
+        check(
+            "merge_radius",
+            r,
+            r.is_finite() && r >= 0.0,
+            "must be a finite non-negative length (m)",
+        )?;
+        let a = self.max_approach;
+        check(
+            "max_approach",
+            a,
+            !a.is_nan() && a > 0.0,
+            "must be positive (infinite allowed)",
+        )?;
+        let b = self.max_backoff;
+        check(
+            "max_backoff",
+            b,
+            b.is_finite() && b >= 0.0,
+            "must be a finite non-negative length (m)",
+        )?;
+        let s = self.backoff_step;
+        check(
+            "backoff_step",
+            s,
+            s.is_finite() && s > 0.0,
+            "must be a positive finite length (m)",
+        )?;
+        check(
+            "max_evaluations",
+            self.max_evaluations as f64,
+            self.max_evaluations > 0,
+            "must be positive",
+        )
+    }
+}
+
+/// An object prepared for grasping: its parry mesh (built once) and its material.
+pub struct GraspObject {
+    shape: ObjectShape,
+    material: String,
+}
+
+impl std::fmt::Debug for GraspObject {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GraspObject")
+            .field("material", &self.material)
+            .field("closed", &self.shape.is_closed())
+            .finish_non_exhaustive()
+    }
+}
+
+impl GraspObject {
+    /// Prepares `mesh` (object frame, metres) with the default material (plastic).
+    pub fn new(mesh: &TriMesh) -> Result<Self, GraspError> {
+        Ok(Self {
+            shape: ObjectShape::new(mesh)?,
+            material: DEFAULT_OBJECT_MATERIAL.to_string(),
+        })
+    }
+
+    /// The same object made of `material` (a name in the friction table).
+    pub fn with_material(mut self, material: &str) -> Self {
+        self.material = material.to_string();
+        self
+    }
+
+    /// The object's material name.
+    pub fn material(&self) -> &str {
+        &self.material
+    }
+
+    /// Whether the mesh is closed (every edge in two triangles), so "inside" is defined.
+    pub fn is_closed(&self) -> bool {
+        self.shape.is_closed()
+    }
+}
+
+/// How the policy ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspStatus {
+    /// The hand touched the object, closed, and has contacts with it.
+    Ok,
+    /// No contact along the whole approach.
+    Missed,
+    /// The hand overlapped the object at the pregrasp and backing off did not free it.
+    StartInCollision,
+    /// The approach touched but no contact with the object remained after closing.
+    NoContactAfterClose,
+}
+
+impl GraspStatus {
+    /// The status as a lowercase word (`ok`, `missed`, `start_in_collision`, `no_contact_after_close`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::Missed => "missed",
+            Self::StartInCollision => "start_in_collision",
+            Self::NoContactAfterClose => "no_contact_after_close",
+        }
+    }
+}
+
+/// One hand-object contact, in the object frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// The contact point on the object's surface.
+    pub point: Point3<f64>,
+    /// The matching point on the link's surface.
+    pub hand_point: Point3<f64>,
+    /// The contact normal, pointing into the object (the direction the link pushes).
+    pub normal: Unit<Vector3<f64>>,
+    /// The hand link's index.
+    pub link: usize,
+    /// The object triangle's index in the mesh given to [`GraspObject::new`].
+    pub triangle: usize,
+    /// The signed gap between the bodies (m; negative is penetration).
+    pub separation: f64,
+    /// The static friction coefficient (link material against object material).
+    pub mu: f64,
+}
+
+/// The result of the grasp policy: status, final hand configuration and contacts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspOutcome {
+    /// How the policy ended.
+    pub status: GraspStatus,
+    /// The final DoF values.
+    pub dofs: Vec<f64>,
+    /// The final joint values (breakaway can put them off the DoF couplings).
+    pub joints: Vec<f64>,
+    /// Every link's pose in the object frame, by link index.
+    pub link_poses: Vec<Isometry3<f64>>,
+    /// The final palm pose in the object frame.
+    pub palm_pose: Pose,
+    /// Signed palm travel along the approach from the pregrasp (m; negative after a back-off).
+    pub approach_travel: f64,
+    /// The hand-object contacts (empty unless the status is `Ok`).
+    pub contacts: Vec<Contact>,
+}
+
+/// The grasp policy for one hand: its parry shapes and motion bounds, built once.
+pub struct GraspSim {
+    hand: Hand,
+    config: GraspConfig,
+    /// Parry shapes per link.
+    shapes: Vec<Vec<LinkShape>>,
+    /// Per link, for each joint from the palm to it: (joint, lever arm bound), see [`lever_arms`].
+    levers: Vec<Vec<(usize, f64)>>,
+    /// Link pairs whose collisions the hand enables, both with shapes.
+    self_pairs: Vec<(usize, usize)>,
+}
+
+impl std::fmt::Debug for GraspSim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GraspSim")
+            .field("hand", &self.hand.name())
+            .field("config", &self.config)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GraspSim {
+    /// Prepares the policy for `hand`; every link material must be in the friction table.
+    pub fn new(hand: Hand, config: GraspConfig) -> Result<Self, GraspError> {
+        config.validate()?;
+        let mut shapes = Vec::with_capacity(hand.links().len());
+        for link in hand.links() {
+            if !config
+                .friction
+                .materials()
+                .iter()
+                .any(|m| *m == link.material)
+            {
+                return Err(GraspError::UnknownMaterial {
+                    name: link.material.clone(),
+                });
+            }
+            let mut converted = Vec::with_capacity(link.shapes.len());
+            for (i, s) in link.shapes.iter().enumerate() {
+                converted.push(LinkShape::new(
+                    s,
+                    &format!("link '{}' shape {i}", link.name),
+                )?);
+            }
+            shapes.push(converted);
+        }
+        let levers = lever_arms(&hand, &shapes)?;
+        let has_shapes = |l: usize| shapes.get(l).is_some_and(|s| !s.is_empty());
+        let self_pairs = hand
+            .self_collision_pairs()
+            .into_iter()
+            .filter(|&(a, b)| has_shapes(a) && has_shapes(b))
+            .collect();
+        Ok(Self {
+            hand,
+            config,
+            shapes,
+            levers,
+            self_pairs,
+        })
+    }
+
+    /// The hand.
+    pub fn hand(&self) -> &Hand {
+        &self.hand
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &GraspConfig {
+        &self.config
+    }
+
+    /// Runs the policy from a pregrasp: its `spread` in [0, 1] maps linearly onto the range
+    /// of every posture DoF (Barrett: spread 0..180 degrees).
+    pub fn simulate(
+        &self,
+        object: &GraspObject,
+        pregrasp: &Pregrasp,
+    ) -> Result<GraspOutcome, GraspError> {
+        let s = pregrasp.spread;
+        if !(0.0..=1.0).contains(&s) {
+            return Err(GraspError::BadPregrasp(format!(
+                "spread {s} is outside [0, 1]"
+            )));
+        }
+        let dofs: Vec<f64> = self
+            .hand
+            .dofs()
+            .iter()
+            .map(|d| match d.closing {
+                ClosingDir::None => d.lower + s * (d.upper - d.lower),
+                _ => d.open_value(),
+            })
+            .collect();
+        self.simulate_at(object, &pregrasp.pose, &dofs)
+    }
+
+    /// Runs the policy from a palm pose (object frame) and a DoF vector whose posture
+    /// DoFs are used as given (clamped); closing DoFs start open whatever their value.
+    pub fn simulate_at(
+        &self,
+        object: &GraspObject,
+        pose: &Pose,
+        dofs: &[f64],
+    ) -> Result<GraspOutcome, GraspError> {
+        let palm0 = checked_isometry(pose)?;
+        let mut dofs = self.hand.clamp_dofs(dofs)?;
+        for (q, d) in dofs.iter_mut().zip(self.hand.dofs()) {
+            if d.closing != ClosingDir::None {
+                *q = d.open_value();
+            }
+        }
+        let mut mu = Vec::with_capacity(self.hand.links().len());
+        for link in self.hand.links() {
+            mu.push(
+                self.config
+                    .friction
+                    .lookup(&link.material, &object.material)?,
+            );
+        }
+        let joints0 = self.hand.joint_values(&dofs)?;
+        let rel: Vec<Isometry3<f64>> = self
+            .hand
+            .forward_joints(&joints0)?
+            .into_iter()
+            .map(|p| p.pose)
+            .collect();
+        let approach = palm0.rotation * self.hand.approach().direction.into_inner();
+        let along = |palm: &Isometry3<f64>, t: f64| Translation3::from(approach * t) * palm;
+        let tau = self.config.contact_threshold;
+        let outcome = |status, palm: Isometry3<f64>, travel, joints: Vec<f64>, dofs, contacts| {
+            let link_poses = self
+                .hand
+                .forward_joints(&joints)?
+                .into_iter()
+                .map(|p| palm * p.pose)
+                .collect();
+            Ok(GraspOutcome {
+                status,
+                dofs,
+                joints,
+                link_poses,
+                palm_pose: Pose {
+                    position: Point3::from(palm.translation.vector),
+                    orientation: palm.rotation,
+                },
+                approach_travel: travel,
+                contacts,
+            })
+        };
+
+        // 1. Back off until free (GraspIt!'s findInitialContact).
+        let mut steps = 0u32;
+        let palm_b = loop {
+            let back = f64::from(steps) * self.config.backoff_step;
+            if back > self.config.max_backoff * (1.0 + 1e-12) {
+                return outcome(
+                    GraspStatus::StartInCollision,
+                    palm0,
+                    0.0,
+                    joints0,
+                    dofs,
+                    Vec::new(),
+                );
+            }
+            let palm = along(&palm0, -back);
+            if !self.overlaps(&object.shape, &palm, &rel)? {
+                break palm;
+            }
+            steps += 1;
+        };
+        let back = f64::from(steps) * self.config.backoff_step;
+
+        // 2. Approach: the earliest linear time of impact over all link shapes.
+        let mut rear = f64::INFINITY;
+        for (l, shapes) in self.shapes.iter().enumerate() {
+            let link = palm_b * rel.get(l).copied().unwrap_or_else(Isometry3::identity);
+            for s in shapes {
+                rear = rear.min((link * s.centre).coords.dot(&approach) - s.radius);
+            }
+        }
+        let pass = object.shape.support(&approach) - rear + tau;
+        let max_travel = self.config.max_approach.min(pass);
+        let mut hit: Option<f64> = None;
+        if max_travel > 0.0 {
+            for (l, shapes) in self.shapes.iter().enumerate() {
+                let link = palm_b * rel.get(l).copied().unwrap_or_else(Isometry3::identity);
+                for s in shapes {
+                    let limit = hit.unwrap_or(max_travel);
+                    if let Some(t) =
+                        parry::cast_linear(&link, s, &approach, &object.shape, limit, 0.25 * tau)?
+                        && hit.is_none_or(|h| t < h)
+                    {
+                        hit = Some(t);
+                    }
+                }
+            }
+        }
+        let Some(travel) = hit else {
+            return outcome(
+                GraspStatus::Missed,
+                palm_b,
+                -back,
+                joints0,
+                dofs,
+                Vec::new(),
+            );
+        };
+        let palm = along(&palm_b, travel);
+
+        // 3. Close.
+        let mut closing = CloseState::new(self, &object.shape, palm, &joints0, &dofs);
+        closing.run()?;
+        let (joints, dofs) = closing.finish();
+
+        // 4. Contacts.
+        let poses: Vec<Isometry3<f64>> = self
+            .hand
+            .forward_joints(&joints)?
+            .into_iter()
+            .map(|p| palm * p.pose)
+            .collect();
+        let contacts = self.contacts(&object.shape, &poses, &mu)?;
+        let status = if contacts.is_empty() {
+            GraspStatus::NoContactAfterClose
+        } else {
+            GraspStatus::Ok
+        };
+        outcome(status, palm, travel - back, joints, dofs, contacts)
+    }
+
+    /// Whether any link overlaps the object with the palm at `palm` (links at `rel`).
+    fn overlaps(
+        &self,
+        object: &ObjectShape,
+        palm: &Isometry3<f64>,
+        rel: &[Isometry3<f64>],
+    ) -> Result<bool, GraspError> {
+        for (shapes, r) in self.shapes.iter().zip(rel) {
+            let link = palm * r;
+            for s in shapes {
+                if parry::overlaps(&link, s, object)? {
+                    return Ok(true);
+                }
+            }
+        }
+        Ok(false)
+    }
+
+    /// The merged contacts of every link with the object (links at `poses`, object frame).
+    fn contacts(
+        &self,
+        object: &ObjectShape,
+        poses: &[Isometry3<f64>],
+        mu: &[f64],
+    ) -> Result<Vec<Contact>, GraspError> {
+        let tau = self.config.contact_threshold;
+        let r = self.config.merge_radius;
+        let mut contacts = Vec::new();
+        let mut raw: Vec<RawContact> = Vec::new();
+        for (l, (shapes, pose)) in self.shapes.iter().zip(poses).enumerate() {
+            raw.clear();
+            for s in shapes {
+                parry::manifold_contacts(pose, s, object, tau, &mut raw)?;
+            }
+            // Closest first (stable, so ties keep parry's order): each point then survives
+            // only if no closer one lies within the radius on both bodies.
+            raw.sort_by(|a, b| a.separation.total_cmp(&b.separation));
+            let mut kept: Vec<RawContact> = Vec::with_capacity(raw.len());
+            for c in &raw {
+                let twin = kept.iter().any(|e| {
+                    (e.object_point - c.object_point).norm() < r
+                        && (e.hand_point - c.hand_point).norm() < r
+                });
+                if !twin {
+                    kept.push(*c);
+                }
+            }
+            let mu = mu.get(l).copied().unwrap_or(0.0);
+            contacts.extend(kept.into_iter().map(|c| Contact {
+                point: c.object_point,
+                hand_point: c.hand_point,
+                normal: Unit::new_unchecked(c.normal),
+                link: l,
+                triangle: c.triangle,
+                separation: c.separation,
+                mu,
+            }));
+        }
+        Ok(contacts)
+    }
+}
+
+/// The palm isometry of a pose, or an error if it is not finite or not a unit rotation.
+fn checked_isometry(pose: &Pose) -> Result<Isometry3<f64>, GraspError> {
+    let q = pose.orientation.quaternion();
+    if !(pose.position.iter().all(|c| c.is_finite()) && q.coords.iter().all(|c| c.is_finite())) {
+        return Err(GraspError::BadPregrasp(
+            "the palm pose is not finite".into(),
+        ));
+    }
+    if (q.norm() - 1.0).abs() > 1e-9 {
+        return Err(GraspError::BadPregrasp(format!(
+            "the palm orientation is not a unit quaternion (norm {})",
+            q.norm()
+        )));
+    }
+    Ok(Isometry3::from_parts(
+        Translation3::from(pose.position.coords),
+        pose.orientation,
+    ))
+}
+
+/// For each link and each joint on its path from the palm, a bound on the distance from
+/// any point of the link to that joint's axis, valid in every configuration (for a
+/// prismatic joint the entry is 1: its points move exactly as fast as the joint).
+///
+/// For revolute joint `j_i` on the path `j_1 .. j_k` to link L the bound is
+/// `sum_{m=i}^{k-1} |o_m - o_{m+1}| + max_shapes(|c - o_k| + r) + sum of the travel of
+/// prismatic joints after j_i`, where `o_m` is joint m's origin (on its axis) and (c, r)
+/// the bounding spheres of L's shapes: a revolute joint keeps its origin fixed in both
+/// links it joins, so each term is a rigid distance, and prismatic travel is added.
+fn lever_arms(
+    hand: &Hand,
+    shapes: &[Vec<LinkShape>],
+) -> Result<Vec<Vec<(usize, f64)>>, GraspError> {
+    let joints = hand.joints();
+    let reference = vec![0.0; joints.len()];
+    let poses: Vec<Isometry3<f64>> = hand
+        .forward_joints(&reference)?
+        .into_iter()
+        .map(|p| p.pose)
+        .collect();
+    let pose = |l: usize| poses.get(l).copied().unwrap_or_else(Isometry3::identity);
+    let origin = |j: usize| {
+        joints.get(j).map_or_else(Point3::origin, |jt| {
+            pose(jt.parent) * Point3::from(jt.origin.translation.vector)
+        })
+    };
+    let travel = |j: usize| {
+        joints
+            .get(j)
+            .map_or(0.0, |jt| match (jt.kind, jt.coupling) {
+                (JointKind::Prismatic, Some(c)) => {
+                    let dof_range = hand
+                        .dofs()
+                        .get(c.dof)
+                        .map_or(f64::INFINITY, |d| c.ratio.abs() * (d.upper - d.lower));
+                    (jt.upper - jt.lower).min(dof_range)
+                }
+                _ => 0.0,
+            })
+    };
+    let mut out = Vec::with_capacity(hand.links().len());
+    for l in 0..hand.links().len() {
+        let path = hand.joint_path(l);
+        let link_shapes = shapes.get(l).map_or(&[][..], |s| s.as_slice());
+        let last = path.last().copied();
+        let tip = last.map_or(0.0, |k| {
+            let o = origin(k);
+            link_shapes
+                .iter()
+                .map(|s| (pose(l) * s.centre - o).norm() + s.radius)
+                .fold(0.0, f64::max)
+        });
+        let mut levers = Vec::with_capacity(path.len());
+        for (i, &j) in path.iter().enumerate() {
+            let Some(joint) = joints.get(j) else { continue };
+            match joint.kind {
+                JointKind::Fixed => {}
+                JointKind::Prismatic => levers.push((j, 1.0)),
+                JointKind::Revolute => {
+                    let rest = path.get(i..).unwrap_or(&[]);
+                    let chain: f64 = rest
+                        .windows(2)
+                        .map(|w| (origin(w[0]) - origin(w[1])).norm())
+                        .sum();
+                    let slide: f64 = rest.iter().skip(1).map(|&m| travel(m)).sum();
+                    let arm = chain + tip + slide;
+                    if !arm.is_finite() {
+                        return Err(GraspError::BadHand(format!(
+                            "link '{}': unbounded lever arm about joint '{}'",
+                            hand.links().get(l).map_or("?", |k| k.name.as_str()),
+                            joint.name
+                        )));
+                    }
+                    levers.push((j, arm));
+                }
+            }
+        }
+        out.push(levers);
+    }
+    Ok(out)
+}
+
+/// A (link, object) or (link, link) pair tracked by conservative advancement.
+#[derive(Debug, Clone, Copy)]
+struct Pair {
+    a: usize,
+    /// The other link, or `None` for the object.
+    b: Option<usize>,
+    /// Time, distance lower bound and speed bound of the last update.
+    s: f64,
+    d: f64,
+    speed: f64,
+    /// The pair cannot come within the target gap before this time.
+    due: f64,
+    active: bool,
+}
+
+/// The closing phase: all closing DoFs advance at unit rate in a common time `s`.
+struct CloseState<'a> {
+    sim: &'a GraspSim,
+    object: &'a ObjectShape,
+    palm: Isometry3<f64>,
+    /// Joint values of the open hand.
+    base: Vec<f64>,
+    /// DoF values at the start, closing direction (+1, -1, 0) and how far each can close.
+    open: Vec<f64>,
+    dir: Vec<f64>,
+    span: Vec<f64>,
+    /// The time at which each DoF's value froze.
+    stop: Vec<Option<f64>>,
+    /// Joints held at a value by a contact or the DoF's end.
+    frozen: Vec<Option<f64>>,
+    pairs: Vec<Pair>,
+}
+
+impl<'a> CloseState<'a> {
+    fn new(
+        sim: &'a GraspSim,
+        object: &'a ObjectShape,
+        palm: Isometry3<f64>,
+        joints: &[f64],
+        dofs: &[f64],
+    ) -> Self {
+        let hand = &sim.hand;
+        let mut dir = Vec::with_capacity(dofs.len());
+        let mut span = Vec::with_capacity(dofs.len());
+        for (d, &q) in hand.dofs().iter().zip(dofs) {
+            let (sign, room) = match d.closing {
+                ClosingDir::Increase => (1.0, d.upper - q),
+                ClosingDir::Decrease => (-1.0, q - d.lower),
+                ClosingDir::None => (0.0, 0.0),
+            };
+            dir.push(sign);
+            span.push(room.max(0.0));
+        }
+        let stop = dir
+            .iter()
+            .zip(&span)
+            .map(|(&d, &r)| (d == 0.0 || r == 0.0).then_some(0.0))
+            .collect();
+        Self {
+            sim,
+            object,
+            palm,
+            base: joints.to_vec(),
+            open: dofs.to_vec(),
+            dir,
+            span,
+            stop,
+            frozen: vec![None; joints.len()],
+            pairs: Vec::new(),
+        }
+    }
+
+    /// DoF `d`'s value at time `s`.
+    fn dof_value(&self, d: usize, s: f64) -> f64 {
+        let span = self.span.get(d).copied().unwrap_or(0.0);
+        let until = self.stop.get(d).copied().flatten().unwrap_or(span);
+        self.open.get(d).copied().unwrap_or(0.0)
+            + self.dir.get(d).copied().unwrap_or(0.0) * s.min(until).min(span)
+    }
+
+    /// Joint `j`'s value at time `s`.
+    fn joint_value(&self, j: usize, s: f64) -> f64 {
+        if let Some(v) = self.frozen.get(j).copied().flatten() {
+            return v;
+        }
+        let base = self.base.get(j).copied().unwrap_or(0.0);
+        let Some(joint) = self.sim.hand.joints().get(j) else {
+            return base;
+        };
+        match joint.coupling {
+            Some(c) if self.dir.get(c.dof).is_some_and(|&d| d != 0.0) => {
+                joint.clamp(c.ratio * self.dof_value(c.dof, s) + c.offset)
+            }
+            _ => base,
+        }
+    }
+
+    /// Joint `j`'s rate d(value)/ds now (0 once it or its DoF has stopped).
+    fn joint_rate(&self, j: usize) -> f64 {
+        if self.frozen.get(j).copied().flatten().is_some() {
+            return 0.0;
+        }
+        let Some(joint) = self.sim.hand.joints().get(j) else {
+            return 0.0;
+        };
+        match (joint.kind, joint.coupling) {
+            (JointKind::Fixed, _) | (_, None) => 0.0,
+            (_, Some(c)) => {
+                if self.stop.get(c.dof).copied().flatten().is_some() {
+                    0.0
+                } else {
+                    c.ratio * self.dir.get(c.dof).copied().unwrap_or(0.0)
+                }
+            }
+        }
+    }
+
+    /// A bound on the speed of any point of link `l` per unit time.
+    fn link_speed(&self, l: usize) -> f64 {
+        self.sim.levers.get(l).map_or(0.0, |levers| {
+            levers
+                .iter()
+                .map(|&(j, arm)| self.joint_rate(j).abs() * arm)
+                .sum()
+        })
+    }
+
+    fn pair_speed(&self, p: &Pair) -> f64 {
+        self.link_speed(p.a) + p.b.map_or(0.0, |b| self.link_speed(b))
+    }
+
+    /// Every link's pose in the object frame at time `s`.
+    fn poses(&self, s: f64) -> Result<Vec<Isometry3<f64>>, GraspError> {
+        let values: Vec<f64> = (0..self.base.len())
+            .map(|j| self.joint_value(j, s))
+            .collect();
+        Ok(self
+            .sim
+            .hand
+            .forward_joints(&values)?
+            .into_iter()
+            .map(|p| self.palm * p.pose)
+            .collect())
+    }
+
+    /// The velocity (per unit time) of the point `p` carried by link `l`.
+    fn velocity(&self, l: usize, poses: &[Isometry3<f64>], p: &Point3<f64>) -> Vector3<f64> {
+        let hand = &self.sim.hand;
+        let mut v = Vector3::zeros();
+        for j in hand.joint_path(l) {
+            let rate = self.joint_rate(j);
+            let Some(joint) = hand.joints().get(j) else {
+                continue;
+            };
+            if rate == 0.0 {
+                continue;
+            }
+            let parent = poses
+                .get(joint.parent)
+                .copied()
+                .unwrap_or_else(Isometry3::identity);
+            let frame = parent * joint.origin;
+            let axis = frame.rotation * joint.axis.into_inner();
+            match joint.kind {
+                JointKind::Revolute => {
+                    v += axis.cross(&(p - Point3::from(frame.translation.vector))) * rate;
+                }
+                JointKind::Prismatic => v += axis * rate,
+                JointKind::Fixed => {}
+            }
+        }
+        v
+    }
+
+    /// The smallest distance between the pair's shapes, with the witness shape indices.
+    fn distance(
+        &self,
+        p: &Pair,
+        poses: &[Isometry3<f64>],
+    ) -> Result<(f64, usize, usize), GraspError> {
+        let shapes = &self.sim.shapes;
+        let empty: &[LinkShape] = &[];
+        let sa = shapes.get(p.a).map_or(empty, |s| s.as_slice());
+        let pa = poses.get(p.a).copied().unwrap_or_else(Isometry3::identity);
+        let mut best = (f64::INFINITY, 0, 0);
+        for (i, a) in sa.iter().enumerate() {
+            match p.b {
+                None => {
+                    let d = parry::distance_to_object(&pa, a, self.object)?;
+                    if d < best.0 {
+                        best = (d, i, 0);
+                    }
+                }
+                Some(b) => {
+                    let sb = shapes.get(b).map_or(empty, |s| s.as_slice());
+                    let pb = poses.get(b).copied().unwrap_or_else(Isometry3::identity);
+                    for (k, bs) in sb.iter().enumerate() {
+                        let d = parry::distance_between(&pa, a, &pb, bs)?;
+                        if d < best.0 {
+                            best = (d, i, k);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(best)
+    }
+
+    /// Whether the near pair is clearly moving apart (then it is not a contact that stops motion).
+    fn separating(
+        &self,
+        p: &Pair,
+        poses: &[Isometry3<f64>],
+        shape_a: usize,
+        shape_b: usize,
+    ) -> Result<bool, GraspError> {
+        let prediction = self.sim.config.contact_threshold;
+        let shapes = &self.sim.shapes;
+        let Some(sa) = shapes.get(p.a).and_then(|s| s.get(shape_a)) else {
+            return Ok(false);
+        };
+        let pa = poses.get(p.a).copied().unwrap_or_else(Isometry3::identity);
+        let witness = match p.b {
+            None => parry::witness_object(&pa, sa, self.object, prediction)?,
+            Some(b) => {
+                let Some(sb) = shapes.get(b).and_then(|s| s.get(shape_b)) else {
+                    return Ok(false);
+                };
+                let pb = poses.get(b).copied().unwrap_or_else(Isometry3::identity);
+                parry::witness_between(&pa, sa, &pb, sb, prediction)?
+            }
+        };
+        let Some((p1, p2, n, _)) = witness else {
+            return Ok(false);
+        };
+        let mut v = self.velocity(p.a, poses, &p1);
+        if let Some(b) = p.b {
+            v -= self.velocity(b, poses, &p2);
+        }
+        // "Clearly": the relative motion leaves the contact plane by more than ~6 degrees,
+        // so the gap grows and the pair cannot graze along for ever.
+        Ok(v.dot(&n) < -0.1 * v.norm())
+    }
+
+    /// Sets up the pairs: every moving link against the object, and every enabled link
+    /// pair with a moving member that is not already within the threshold.
+    fn init_pairs(&mut self) -> Result<(), GraspError> {
+        let tau = self.sim.config.contact_threshold;
+        let poses = self.poses(0.0)?;
+        let mut pairs = Vec::new();
+        let blank = |a, b| Pair {
+            a,
+            b,
+            s: 0.0,
+            d: 0.0,
+            speed: 0.0,
+            due: 0.0,
+            active: true,
+        };
+        for (l, shapes) in self.sim.shapes.iter().enumerate() {
+            if !shapes.is_empty() && self.link_speed(l) > 0.0 {
+                pairs.push(blank(l, None));
+            }
+        }
+        for &(a, b) in &self.sim.self_pairs {
+            let pair = blank(a, Some(b));
+            if self.pair_speed(&pair) == 0.0 {
+                continue;
+            }
+            // GraspIt! disables pairs already touching when the hand is placed.
+            if self.distance(&pair, &poses)?.0 <= tau {
+                continue;
+            }
+            pairs.push(pair);
+        }
+        self.pairs = pairs;
+        Ok(())
+    }
+
+    /// After a stop at time `s`, tightens every pair's bound to the new (lower) speeds.
+    fn refresh(&mut self, s: f64) {
+        let target = 0.25 * self.sim.config.contact_threshold;
+        for k in 0..self.pairs.len() {
+            let Some(p) = self.pairs.get(k).copied() else {
+                continue;
+            };
+            if !p.active {
+                continue;
+            }
+            let speed = self.pair_speed(&p);
+            let lower = p.d - p.speed * (s - p.s);
+            let updated = if speed == 0.0 {
+                Pair { active: false, ..p }
+            } else {
+                Pair {
+                    s,
+                    d: lower,
+                    speed,
+                    due: s + (lower - target).max(0.0) / speed,
+                    ..p
+                }
+            };
+            if let Some(slot) = self.pairs.get_mut(k) {
+                *slot = updated;
+            }
+        }
+    }
+
+    /// Freezes joint `j` at its value at time `s`.
+    fn freeze(&mut self, j: usize, s: f64) {
+        let v = self.joint_value(j, s);
+        if let Some(slot) = self.frozen.get_mut(j)
+            && slot.is_none()
+        {
+            *slot = Some(v);
+        }
+    }
+
+    /// Applies the stop rules for a contact on link `l` at time `s` (sheet 1.5).
+    fn stop_link(&mut self, l: usize, s: f64) {
+        let hand = &self.sim.hand;
+        for j in hand.joint_path(l) {
+            if self.joint_rate(j) == 0.0 {
+                continue;
+            }
+            let Some(c) = hand.joints().get(j).and_then(|jt| jt.coupling) else {
+                continue;
+            };
+            let Some(dof) = hand.dofs().get(c.dof) else {
+                continue;
+            };
+            if dof.breakaway {
+                self.freeze(j, s);
+            } else {
+                for &jj in &dof.joints {
+                    self.freeze(jj, s);
+                }
+            }
+        }
+        self.settle(s);
+    }
+
+    /// A DoF whose joints have all stopped stops too.
+    fn settle(&mut self, s: f64) {
+        let hand = &self.sim.hand;
+        for (d, dof) in hand.dofs().iter().enumerate() {
+            let running = self.stop.get(d).is_some_and(|st| st.is_none());
+            let all_frozen = dof
+                .joints
+                .iter()
+                .all(|&j| self.frozen.get(j).is_some_and(|f| f.is_some()));
+            if running
+                && all_frozen
+                && let Some(slot) = self.stop.get_mut(d)
+            {
+                *slot = Some(s.min(self.span.get(d).copied().unwrap_or(0.0)));
+            }
+        }
+    }
+
+    /// Runs conservative advancement until nothing moves.
+    fn run(&mut self) -> Result<(), GraspError> {
+        self.init_pairs()?;
+        let tau = self.sim.config.contact_threshold;
+        let (stop_gap, target) = (0.5 * tau, 0.25 * tau);
+        let mut evaluations = 0usize;
+        loop {
+            // The next DoF to reach its end, and the next pair due.
+            let mut end: Option<(f64, usize)> = None;
+            for (d, st) in self.stop.iter().enumerate() {
+                let span = self.span.get(d).copied().unwrap_or(0.0);
+                if st.is_none() && end.is_none_or(|(e, _)| span < e) {
+                    end = Some((span, d));
+                }
+            }
+            let mut next: Option<(f64, usize)> = None;
+            for (k, p) in self.pairs.iter().enumerate() {
+                if p.active && next.is_none_or(|(t, _)| p.due < t) {
+                    next = Some((p.due, k));
+                }
+            }
+            let take_end = match (end, next) {
+                (None, None) => return Ok(()),
+                (Some((e, _)), Some((t, _))) => e <= t,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+            };
+            if let (true, Some((s, d))) = (take_end, end) {
+                let joints = self
+                    .sim
+                    .hand
+                    .dofs()
+                    .get(d)
+                    .map(|dof| dof.joints.clone())
+                    .unwrap_or_default();
+                for j in joints {
+                    self.freeze(j, s);
+                }
+                if let Some(slot) = self.stop.get_mut(d) {
+                    *slot = Some(s);
+                }
+                self.refresh(s);
+                continue;
+            }
+            let Some((s, k)) = next else {
+                return Ok(());
+            };
+            evaluations += 1;
+            if evaluations > self.sim.config.max_evaluations {
+                // Everything stands where it is: no pair is closer than its bound allows.
+                for j in 0..self.frozen.len() {
+                    self.freeze(j, s);
+                }
+                for slot in &mut self.stop {
+                    if slot.is_none() {
+                        *slot = Some(s);
+                    }
+                }
+                return Ok(());
+            }
+            let Some(p) = self.pairs.get(k).copied() else {
+                return Ok(());
+            };
+            let poses = self.poses(s)?;
+            let (d, ia, ib) = self.distance(&p, &poses)?;
+            let speed = self.pair_speed(&p);
+            let step = if d > stop_gap {
+                Some(d - target)
+            } else if self.separating(&p, &poses, ia, ib)? {
+                Some((d - target).max(0.5 * target))
+            } else {
+                None
+            };
+            match step {
+                Some(step) if speed > 0.0 => {
+                    if let Some(slot) = self.pairs.get_mut(k) {
+                        *slot = Pair {
+                            s,
+                            d,
+                            speed,
+                            due: s + step / speed,
+                            ..p
+                        };
+                    }
+                }
+                Some(_) => {
+                    if let Some(slot) = self.pairs.get_mut(k) {
+                        slot.active = false;
+                    }
+                }
+                None => {
+                    if let Some(slot) = self.pairs.get_mut(k) {
+                        slot.active = false;
+                    }
+                    self.stop_link(p.a, s);
+                    if let Some(b) = p.b {
+                        self.stop_link(b, s);
+                    }
+                    self.refresh(s);
+                }
+            }
+        }
+    }
+
+    /// The final joint and DoF values.
+    fn finish(&self) -> (Vec<f64>, Vec<f64>) {
+        let joints = (0..self.base.len())
+            .map(|j| self.joint_value(j, f64::INFINITY))
+            .collect();
+        let dofs = (0..self.open.len())
+            .map(|d| self.dof_value(d, f64::INFINITY))
+            .collect();
+        (joints, dofs)
+    }
+}

@@ -1,0 +1,468 @@
+//! The one place that talks to parry: nalgebra <-> glam conversions, the object's
+//! parry `TriMesh`, the link shapes, and the few queries the policy needs.
+//!
+//! parry 0.31 is glam-based (`Pose` = rotation + translation, `Vector` = `DVec3`);
+//! the rest of tg-core is nalgebra. Every query here works in the object frame (the
+//! object's pose is the identity) and returns nalgebra types.
+
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::query::{
+    self, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, ShapeCastOptions,
+};
+use parry3d_f64::shape::{
+    Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape, TriMesh,
+    TriMeshFlags,
+};
+
+use super::GraspError;
+use crate::hand::{Geometry, Shape};
+use crate::mesh;
+
+/// An nalgebra isometry as a parry pose.
+pub(super) fn to_pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.quaternion();
+    Pose::from_parts(
+        to_vec(&iso.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+/// A parry pose as an nalgebra isometry.
+#[cfg(test)]
+pub(super) fn to_iso(pose: &Pose) -> Isometry3<f64> {
+    let r = pose.rotation;
+    Isometry3::from_parts(
+        Translation3::new(pose.translation.x, pose.translation.y, pose.translation.z),
+        UnitQuaternion::new_unchecked(Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+/// An nalgebra vector as a glam vector.
+pub(super) fn to_vec(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+/// A glam vector as an nalgebra point.
+fn to_point(v: Vector) -> Point3<f64> {
+    Point3::new(v.x, v.y, v.z)
+}
+
+/// A glam vector as an nalgebra vector.
+fn to_vector(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// The object as parry sees it, built once per object.
+pub(super) struct ObjectShape {
+    mesh: TriMesh,
+    /// Parry triangle index -> index in the caller's mesh (degenerate triangles are dropped).
+    triangle_of: Vec<usize>,
+    /// Every edge is shared by exactly two triangles, so "inside" is meaningful.
+    closed: bool,
+}
+
+impl ObjectShape {
+    /// Validates `tri` and builds the parry mesh: degenerate triangles dropped (and
+    /// remembered, so reported triangle indices are the caller's), wound outward, with
+    /// pseudo-normals (`ORIENTED`) for inside tests and duplicate vertices merged.
+    pub(super) fn new(tri: &mesh::TriMesh) -> Result<Self, GraspError> {
+        if let Some(i) = tri
+            .vertices
+            .iter()
+            .position(|v| !v.iter().all(|c| c.is_finite()))
+        {
+            return Err(GraspError::BadMesh(format!("vertex {i} is not finite")));
+        }
+        let n = tri.vertices.len();
+        let mut kept: Vec<[u32; 3]> = Vec::with_capacity(tri.triangles.len());
+        let mut triangle_of = Vec::with_capacity(tri.triangles.len());
+        for (t, idx) in tri.triangles.iter().enumerate() {
+            let corner = |k: usize| tri.vertices.get(idx[k] as usize);
+            let (Some(a), Some(b), Some(c)) = (corner(0), corner(1), corner(2)) else {
+                return Err(GraspError::BadMesh(format!(
+                    "triangle {t} has a vertex index out of range (mesh has {n} vertices)"
+                )));
+            };
+            // parry drops (or mis-handles) triangles with repeated corners; dropping them
+            // here keeps its triangle indices aligned with `triangle_of`.
+            let area2 = (b - a).cross(&(c - a)).norm();
+            if a == b || b == c || a == c || !(area2 > 0.0 && area2.is_finite()) {
+                continue;
+            }
+            kept.push(*idx);
+            triangle_of.push(t);
+        }
+        if kept.is_empty() {
+            return Err(GraspError::BadMesh(
+                "the mesh has no triangle with a positive area".into(),
+            ));
+        }
+        let closed = is_closed(&tri.vertices, &kept);
+        if closed && signed_volume(&tri.vertices, &kept) < 0.0 {
+            // Inside tests need outward winding; the indices (not the triangles) flip.
+            for t in &mut kept {
+                t.swap(1, 2);
+            }
+        }
+        let vertices: Vec<Vector> = tri.vertices.iter().map(|p| to_vec(&p.coords)).collect();
+        let count = kept.len();
+        let flags = TriMeshFlags::ORIENTED
+            | TriMeshFlags::MERGE_DUPLICATE_VERTICES
+            | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
+        let mesh = TriMesh::with_flags(vertices, kept, flags)
+            .map_err(|e| GraspError::BadMesh(format!("parry rejected the mesh: {e}")))?;
+        if mesh.num_triangles() != count {
+            return Err(GraspError::BadMesh(format!(
+                "parry kept {} of {count} triangles",
+                mesh.num_triangles()
+            )));
+        }
+        Ok(Self {
+            mesh,
+            triangle_of,
+            closed,
+        })
+    }
+
+    /// The caller's index of parry triangle `t`.
+    fn triangle(&self, t: u32) -> usize {
+        self.triangle_of
+            .get(t as usize)
+            .copied()
+            .unwrap_or(usize::MAX)
+    }
+
+    /// The largest `dir . x` over the object's bounding box (`dir` in the object frame).
+    pub(super) fn support(&self, dir: &Vector3<f64>) -> f64 {
+        let aabb = self.mesh.local_aabb();
+        let pick = |lo: f64, hi: f64, d: f64| if d >= 0.0 { hi * d } else { lo * d };
+        pick(aabb.mins.x, aabb.maxs.x, dir.x)
+            + pick(aabb.mins.y, aabb.maxs.y, dir.y)
+            + pick(aabb.mins.z, aabb.maxs.z, dir.z)
+    }
+
+    /// Whether every edge of the mesh is shared by exactly two triangles.
+    pub(super) fn is_closed(&self) -> bool {
+        self.closed
+    }
+}
+
+/// Whether every undirected edge (on welded positions) belongs to exactly two triangles.
+fn is_closed(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> bool {
+    // Weld by exact position so split vertices of one surface count as one.
+    let mut order: Vec<u32> = (0..vertices.len() as u32).collect();
+    let key = |i: u32| {
+        vertices
+            .get(i as usize)
+            .map_or([0u64; 3], |p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+    };
+    order.sort_by_key(|&i| (key(i), i));
+    let mut weld = vec![0u32; vertices.len()];
+    let mut rep = 0u32;
+    for (k, &i) in order.iter().enumerate() {
+        if k == 0 || key(i) != key(order[k - 1]) {
+            rep = i;
+        }
+        if let Some(w) = weld.get_mut(i as usize) {
+            *w = rep;
+        }
+    }
+    let w = |i: u32| weld.get(i as usize).copied().unwrap_or(i);
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 3);
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (w(t[k]), w(t[(k + 1) % 3]));
+            edges.push((a.min(b), a.max(b)));
+        }
+    }
+    edges.sort_unstable();
+    let mut k = 0;
+    while k < edges.len() {
+        let mut m = k + 1;
+        while m < edges.len() && edges[m] == edges[k] {
+            m += 1;
+        }
+        if m - k != 2 {
+            return false;
+        }
+        k = m;
+    }
+    true
+}
+
+/// The signed volume enclosed by the triangles (positive when wound outward).
+fn signed_volume(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
+    let at = |i: u32| {
+        vertices
+            .get(i as usize)
+            .map_or_else(Vector3::zeros, |p| p.coords)
+    };
+    triangles
+        .iter()
+        .map(|t| at(t[0]).dot(&at(t[1]).cross(&at(t[2]))) / 6.0)
+        .sum()
+}
+
+/// One convex collision shape of a link, converted for parry.
+pub(super) struct LinkShape {
+    /// The parry shape frame in the link frame.
+    pub local: Isometry3<f64>,
+    shape: SharedShape,
+    /// Bounding-sphere centre in the link frame.
+    pub centre: Point3<f64>,
+    /// Bounding-sphere radius.
+    pub radius: f64,
+}
+
+impl LinkShape {
+    /// Converts a hand shape; `key` names it in errors.
+    pub(super) fn new(shape: &Shape, key: &str) -> Result<Self, GraspError> {
+        let (extra, parry): (Isometry3<f64>, SharedShape) = match &shape.geometry {
+            Geometry::Box { half_extents } => (
+                Isometry3::identity(),
+                SharedShape::new(Cuboid::new(to_vec(half_extents))),
+            ),
+            Geometry::Sphere { radius } => {
+                (Isometry3::identity(), SharedShape::new(Ball::new(*radius)))
+            }
+            Geometry::Cylinder {
+                radius,
+                half_length,
+            } => (
+                // parry's cylinder runs along its y axis, ours along z: turn y onto z.
+                Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
+                SharedShape::new(Cylinder::new(*half_length, *radius)),
+            ),
+            Geometry::Capsule { a, b, radius } => (
+                Isometry3::identity(),
+                SharedShape::new(Capsule::new(to_vec(&a.coords), to_vec(&b.coords), *radius)),
+            ),
+            Geometry::ConvexHull { points } => {
+                let pts: Vec<Vector> = points.iter().map(|p| to_vec(&p.coords)).collect();
+                let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| {
+                    GraspError::BadHand(format!("{key}: parry cannot build its convex hull"))
+                })?;
+                (Isometry3::identity(), SharedShape::new(hull))
+            }
+        };
+        let local = shape.pose * extra;
+        let sphere = parry.compute_local_bounding_sphere();
+        Ok(Self {
+            local,
+            centre: local * to_point(sphere.center),
+            radius: sphere.radius,
+            shape: parry,
+        })
+    }
+
+    fn dyn_shape(&self) -> &dyn ParryShape {
+        &*self.shape
+    }
+}
+
+/// A parry query failed (an unsupported shape pair; not expected for our shapes).
+fn unsupported(what: &str) -> GraspError {
+    GraspError::Query(what.to_string())
+}
+
+/// Whether the shape at `link` (link frame in the object frame) overlaps the object:
+/// it meets a triangle, or (closed meshes only) lies inside the solid.
+pub(super) fn overlaps(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+) -> Result<bool, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let hit = query::intersection_test(&pose, s.dyn_shape(), &Pose::IDENTITY, &object.mesh)
+        .map_err(|_| unsupported("intersection test"))?;
+    if hit.intersecting {
+        return Ok(true);
+    }
+    if object.closed {
+        // A shape that meets no triangle is either wholly inside or wholly outside.
+        use parry3d_f64::query::PointQuery;
+        let centre = link * s.centre;
+        return Ok(object
+            .mesh
+            .contains_point(&Pose::IDENTITY, to_vec(&centre.coords)));
+    }
+    Ok(false)
+}
+
+/// The travel along the unit `dir` (object frame) after which the shape comes within
+/// `gap` of the object, if that happens within `max_travel`.
+pub(super) fn cast_linear(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    dir: &Vector3<f64>,
+    object: &ObjectShape,
+    max_travel: f64,
+    gap: f64,
+) -> Result<Option<f64>, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let options = ShapeCastOptions {
+        max_time_of_impact: max_travel,
+        target_distance: gap,
+        stop_at_penetration: true,
+        compute_impact_geometry_on_penetration: false,
+    };
+    let hit = query::cast_shapes(
+        &pose,
+        to_vec(dir),
+        s.dyn_shape(),
+        &Pose::IDENTITY,
+        Vector::ZERO,
+        &object.mesh,
+        options,
+    )
+    .map_err(|_| unsupported("shape cast"))?;
+    Ok(hit
+        .map(|h| h.time_of_impact)
+        .filter(|t| t.is_finite() && *t <= max_travel))
+}
+
+/// The distance between a link shape and the object (0 when they touch or overlap).
+pub(super) fn distance_to_object(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+) -> Result<f64, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    query::distance(&pose, s.dyn_shape(), &Pose::IDENTITY, &object.mesh)
+        .map(|d| d.distance)
+        .map_err(|_| unsupported("distance"))
+}
+
+/// The distance between two link shapes (0 when they touch or overlap).
+pub(super) fn distance_between(
+    la: &Isometry3<f64>,
+    a: &LinkShape,
+    lb: &Isometry3<f64>,
+    b: &LinkShape,
+) -> Result<f64, GraspError> {
+    query::distance(
+        &to_pose(&(la * a.local)),
+        a.dyn_shape(),
+        &to_pose(&(lb * b.local)),
+        b.dyn_shape(),
+    )
+    .map(|d| d.distance)
+    .map_err(|_| unsupported("distance"))
+}
+
+/// Closest points of a near pair: (point on the first, point on the second, unit normal
+/// from the first towards the second, signed distance), all in the object frame.
+pub(super) type Witness = (Point3<f64>, Point3<f64>, Vector3<f64>, f64);
+
+/// The witness of a link shape near the object, within `prediction`.
+pub(super) fn witness_object(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+    prediction: f64,
+) -> Result<Option<Witness>, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let c = query::contact(
+        &pose,
+        s.dyn_shape(),
+        &Pose::IDENTITY,
+        &object.mesh,
+        prediction,
+    )
+    .map_err(|_| unsupported("contact"))?;
+    Ok(c.map(|c| {
+        (
+            to_point(c.point1),
+            to_point(c.point2),
+            to_vector(c.normal1),
+            c.dist,
+        )
+    }))
+}
+
+/// The witness of two link shapes within `prediction`.
+pub(super) fn witness_between(
+    la: &Isometry3<f64>,
+    a: &LinkShape,
+    lb: &Isometry3<f64>,
+    b: &LinkShape,
+    prediction: f64,
+) -> Result<Option<Witness>, GraspError> {
+    let c = query::contact(
+        &to_pose(&(la * a.local)),
+        a.dyn_shape(),
+        &to_pose(&(lb * b.local)),
+        b.dyn_shape(),
+        prediction,
+    )
+    .map_err(|_| unsupported("contact"))?;
+    Ok(c.map(|c| {
+        (
+            to_point(c.point1),
+            to_point(c.point2),
+            to_vector(c.normal1),
+            c.dist,
+        )
+    }))
+}
+
+/// One raw contact point of a link shape with the object, object frame.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RawContact {
+    /// On the object's surface.
+    pub object_point: Point3<f64>,
+    /// On the link's surface.
+    pub hand_point: Point3<f64>,
+    /// Unit, from the link into the object.
+    pub normal: Vector3<f64>,
+    /// The caller's triangle index.
+    pub triangle: usize,
+    /// Signed separation (negative: penetration).
+    pub separation: f64,
+}
+
+/// Every contact-manifold point of a link shape with the object closer than `prediction`:
+/// a face lying on the object gives its clipped patch, not one point.
+pub(super) fn manifold_contacts(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+    prediction: f64,
+    out: &mut Vec<RawContact>,
+) -> Result<(), GraspError> {
+    let shape_pose = link * s.local;
+    let pos12 = to_pose(&shape_pose.inverse());
+    let mut manifolds: Vec<ContactManifold<(), ()>> = Vec::new();
+    // A fresh workspace: persistence across calls would make results history-dependent.
+    let mut workspace = None;
+    DefaultQueryDispatcher
+        .contact_manifolds(
+            &pos12,
+            s.dyn_shape(),
+            &object.mesh,
+            prediction,
+            &mut manifolds,
+            &mut workspace,
+        )
+        .map_err(|_| unsupported("contact manifolds"))?;
+    for m in &manifolds {
+        let normal = shape_pose.rotation * to_vector(m.local_n1);
+        let Some(normal) = normal.try_normalize(1e-12) else {
+            continue;
+        };
+        for p in &m.points {
+            if !(p.dist < prediction) {
+                continue;
+            }
+            out.push(RawContact {
+                object_point: to_point(p.local_p2),
+                hand_point: shape_pose * to_point(p.local_p1),
+                normal,
+                triangle: object.triangle(m.subshape2),
+                separation: p.dist,
+            });
+        }
+    }
+    Ok(())
+}

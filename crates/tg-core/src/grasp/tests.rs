@@ -1,0 +1,1191 @@
+//! Tests of the grasp policy on analytic meshes built here.
+
+use super::*;
+use crate::hand::Hand;
+use crate::sample::PregraspMapper;
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use proptest::prelude::*;
+use std::f64::consts::PI;
+
+const MM: f64 = 1e-3;
+const TAU: f64 = DEFAULT_CONTACT_THRESHOLD;
+
+// ------------------------------------------------------------------ meshes
+
+/// An axis-aligned box from `lo` to `hi`, wound outward.
+fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> TriMesh {
+    let v = |i: usize| {
+        Point3::new(
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        )
+    };
+    let quads: [[u32; 4]; 6] = [
+        [0, 2, 3, 1], // -z
+        [4, 5, 7, 6], // +z
+        [0, 1, 5, 4], // -y
+        [2, 6, 7, 3], // +y
+        [0, 4, 6, 2], // -x
+        [1, 3, 7, 5], // +x
+    ];
+    let mut triangles = Vec::new();
+    for q in quads {
+        triangles.push([q[0], q[1], q[2]]);
+        triangles.push([q[0], q[2], q[3]]);
+    }
+    TriMesh {
+        vertices: (0..8).map(v).collect(),
+        triangles,
+    }
+}
+
+/// A UV sphere: `nlat` bands (even, so the equator is a vertex ring), `naz` segments with
+/// a vertex at azimuth 0; poles are single vertices.
+fn uv_sphere(c: [f64; 3], r: f64, naz: u32, nlat: u32) -> TriMesh {
+    let mut vertices = vec![Point3::new(c[0], c[1], c[2] + r)];
+    for i in 1..nlat {
+        let th = PI * f64::from(i) / f64::from(nlat);
+        for k in 0..naz {
+            let ph = 2.0 * PI * f64::from(k) / f64::from(naz);
+            vertices.push(Point3::new(
+                c[0] + r * th.sin() * ph.cos(),
+                c[1] + r * th.sin() * ph.sin(),
+                c[2] + r * th.cos(),
+            ));
+        }
+    }
+    vertices.push(Point3::new(c[0], c[1], c[2] - r));
+    let south = vertices.len() as u32 - 1;
+    let ring = |i: u32, k: u32| 1 + (i - 1) * naz + (k % naz);
+    let mut triangles = Vec::new();
+    for k in 0..naz {
+        triangles.push([0, ring(1, k), ring(1, k + 1)]);
+        triangles.push([south, ring(nlat - 1, k + 1), ring(nlat - 1, k)]);
+    }
+    for i in 1..nlat - 1 {
+        for k in 0..naz {
+            let (a, b, c2, d) = (
+                ring(i, k),
+                ring(i, k + 1),
+                ring(i + 1, k),
+                ring(i + 1, k + 1),
+            );
+            triangles.push([a, c2, d]);
+            triangles.push([a, d, b]);
+        }
+    }
+    TriMesh {
+        vertices,
+        triangles,
+    }
+}
+
+/// A closed cylinder of radius `r` along z from `z0` to `z1` about (cx, cy), `n` segments
+/// with a vertex column at azimuth 0.
+fn z_cylinder(cx: f64, cy: f64, r: f64, z0: f64, z1: f64, n: u32) -> TriMesh {
+    let mut vertices = Vec::new();
+    for z in [z0, z1] {
+        for k in 0..n {
+            let ph = 2.0 * PI * f64::from(k) / f64::from(n);
+            vertices.push(Point3::new(cx + r * ph.cos(), cy + r * ph.sin(), z));
+        }
+    }
+    vertices.push(Point3::new(cx, cy, z0));
+    vertices.push(Point3::new(cx, cy, z1));
+    let (bc, tc) = (2 * n, 2 * n + 1);
+    let mut triangles = Vec::new();
+    for k in 0..n {
+        let k1 = (k + 1) % n;
+        triangles.push([k, k1, n + k1]);
+        triangles.push([k, n + k1, n + k]);
+        triangles.push([bc, k1, k]);
+        triangles.push([tc, n + k, n + k1]);
+    }
+    TriMesh {
+        vertices,
+        triangles,
+    }
+}
+
+/// The mesh with every vertex moved by `f` (which must keep orientation).
+fn mapped(mut m: TriMesh, f: impl Fn(Point3<f64>) -> Point3<f64>) -> TriMesh {
+    for v in &mut m.vertices {
+        *v = f(*v);
+    }
+    m
+}
+
+/// Two meshes as one.
+fn union(a: TriMesh, b: &TriMesh) -> TriMesh {
+    let mut m = a;
+    let off = m.vertices.len() as u32;
+    m.vertices.extend(b.vertices.iter().copied());
+    m.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|i| i + off)));
+    m
+}
+
+fn mm(p: [f64; 3]) -> [f64; 3] {
+    p.map(|c| c * MM)
+}
+
+// ------------------------------------------------------------------ helpers
+
+fn barrett() -> GraspSim {
+    GraspSim::new(Hand::barrett_bh8_280().unwrap(), GraspConfig::default()).unwrap()
+}
+
+fn jaw() -> GraspSim {
+    GraspSim::new(Hand::parallel_jaw().unwrap(), GraspConfig::default()).unwrap()
+}
+
+/// The palm at the origin of the object frame, approach +z (palm frame = object frame).
+fn at_origin() -> Pose {
+    Pose {
+        position: Point3::origin(),
+        orientation: UnitQuaternion::identity(),
+    }
+}
+
+/// Runs the policy from the origin pose with this posture.
+fn grasp(sim: &GraspSim, mesh: &TriMesh, posture: &[f64]) -> GraspOutcome {
+    let object = GraspObject::new(mesh).unwrap();
+    sim.simulate_at(&object, &at_origin(), posture).unwrap()
+}
+
+fn link(sim: &GraspSim, name: &str) -> usize {
+    sim.hand().link_index(name).unwrap()
+}
+
+fn joint(sim: &GraspSim, name: &str) -> usize {
+    sim.hand().joint_index(name).unwrap()
+}
+
+fn on_link<'a>(out: &'a GraspOutcome, l: usize) -> Vec<&'a Contact> {
+    out.contacts.iter().filter(|c| c.link == l).collect()
+}
+
+fn angle_deg(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    a.normalize()
+        .dot(&b.normalize())
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+/// The deepest penetration of any link into the object at the outcome's poses (m, >= 0).
+fn max_penetration(sim: &GraspSim, mesh: &TriMesh, out: &GraspOutcome) -> f64 {
+    let object = GraspObject::new(mesh).unwrap();
+    let mut worst = 0.0f64;
+    for (l, shapes) in sim.shapes.iter().enumerate() {
+        for s in shapes {
+            let overlapping = parry::overlaps(&out.link_poses[l], s, &object.shape).unwrap();
+            if let Some((_, _, _, d)) =
+                parry::witness_object(&out.link_poses[l], s, &object.shape, TAU).unwrap()
+            {
+                worst = worst.max(-d);
+            } else {
+                assert!(!overlapping, "link {l} overlaps but has no witness");
+            }
+        }
+    }
+    worst
+}
+
+/// Checks the basic invariants every grasp must satisfy.
+fn check_common(sim: &GraspSim, mesh: &TriMesh, out: &GraspOutcome) {
+    let pen = max_penetration(sim, mesh, out);
+    assert!(pen <= TAU, "a link penetrates {:.4} mm", pen / MM);
+    for c in &out.contacts {
+        assert!(c.separation < TAU, "{c:?}");
+        assert!(c.separation > -TAU, "{c:?}");
+        assert!((c.point - c.hand_point).norm() < TAU + 1e-9, "{c:?}");
+        assert!((c.normal.norm() - 1.0).abs() < 1e-9);
+        assert!(c.triangle < mesh.triangles.len());
+        assert_eq!(c.mu, 0.2, "metal on plastic");
+    }
+    assert_eq!(out.link_poses.len(), sim.hand().links().len());
+    let palm = Isometry3::from_parts(
+        out.palm_pose.position.coords.into(),
+        out.palm_pose.orientation,
+    );
+    assert!((out.link_poses[0].translation.vector - palm.translation.vector).norm() < 1e-12);
+}
+
+/// Checks contacts on a curved surface (`outward(p)`: the vector from the centre or axis
+/// to `p`, of length `r` on the surface). Per link, the closest contact has the radial
+/// normal within 1 degree; the others lie in the threshold band around it, where a flat
+/// face's normal is tilted from the local radial by asin(offset / r).
+fn check_curved(out: &GraspOutcome, r: f64, outward: impl Fn(&Point3<f64>) -> Vector3<f64>) {
+    let mut links: Vec<usize> = out.contacts.iter().map(|c| c.link).collect();
+    links.dedup();
+    for l in links {
+        let cs = on_link(out, l);
+        let c0 = cs
+            .iter()
+            .min_by(|a, b| a.separation.total_cmp(&b.separation))
+            .unwrap();
+        for c in &cs {
+            let radial = outward(&c.point);
+            assert!(
+                (radial.norm() - r).abs() < 0.5 * MM,
+                "off the surface: {c:?}"
+            );
+            let offset = (c.point - c0.point).norm();
+            let bound = 1.0 + (offset / r).min(1.0).asin().to_degrees();
+            assert!(
+                angle_deg(&c.normal, &(-radial)) < bound,
+                "{c:?} (closest {c0:?})"
+            );
+        }
+    }
+}
+
+/// The inner top edge of a Barrett knuckle at spread 0: (|x| of the inner face, top z).
+fn knuckle_inner_top(sim: &GraspSim, name: &str) -> (f64, f64) {
+    let hand = sim.hand();
+    let poses = hand.forward(&[0.0; 4]).unwrap();
+    let l = link(sim, name);
+    let (lo, hi) = hand.links()[l].shapes[0].aabb(&poses[l].pose);
+    (lo.x.abs().min(hi.x.abs()), hi.z)
+}
+
+// ------------------------------------------------------------------ conversions
+
+#[test]
+fn pose_conversion_round_trips() {
+    let iso = Isometry3::new(Vector3::new(0.1, -2.0, 3.5), Vector3::new(0.3, -1.2, 2.0));
+    let back = parry::to_iso(&parry::to_pose(&iso));
+    assert!((back.translation.vector - iso.translation.vector).norm() < 1e-15);
+    assert!(back.rotation.angle_to(&iso.rotation) < 1e-12);
+    let p = Point3::new(0.4, 0.5, -0.6);
+    let q = parry::to_pose(&iso) * parry::to_vec(&p.coords);
+    let want = iso * p;
+    assert!((Vector3::new(q.x, q.y, q.z) - want.coords).norm() < 1e-14);
+}
+
+// ------------------------------------------------------------------ parallel jaw
+
+#[test]
+fn parallel_jaw_squeezes_a_box_with_flat_patches_on_both_faces() {
+    // Box 40 (x) x 30 (y) x 60 (z) mm, 30 mm ahead of the palm face.
+    let mesh = cuboid(mm([-20.0, -15.0, 30.0]), mm([20.0, 15.0, 90.0]));
+    let sim = jaw();
+    let out = grasp(&sim, &mesh, &[0.08]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    // The palm face stops at the box bottom, a quarter threshold short.
+    assert!(
+        (out.approach_travel - 30.0 * MM).abs() < TAU,
+        "{}",
+        out.approach_travel
+    );
+    // The opening closes to the box width.
+    assert!(
+        (out.dofs[0] - 40.0 * MM).abs() < 0.5 * MM && out.dofs[0] > 40.0 * MM,
+        "opening {}",
+        out.dofs[0]
+    );
+    let z_face = 30.0 * MM;
+    for (name, side) in [("finger_1", 1.0), ("finger_2", -1.0)] {
+        let cs = on_link(&out, link(&sim, name));
+        assert!(cs.len() >= 4, "{name}: {} contacts", cs.len());
+        let (mut ylo, mut yhi, mut zlo, mut zhi) = (1.0f64, -1.0f64, 1.0f64, -1.0f64);
+        for c in &cs {
+            assert!((c.point.x - side * 20.0 * MM).abs() < 0.5 * MM, "{c:?}");
+            assert!(
+                angle_deg(&c.normal, &Vector3::new(-side, 0.0, 0.0)) < 1.0,
+                "{c:?}"
+            );
+            // Within the pad (22 wide, 54 long from the palm face) and the box face.
+            assert!(c.point.y.abs() <= 11.0 * MM + 1e-9, "{c:?}");
+            assert!(c.point.z >= z_face - 1e-9 && c.point.z <= z_face + 54.0 * MM + TAU);
+            ylo = ylo.min(c.point.y);
+            yhi = yhi.max(c.point.y);
+            zlo = zlo.min(c.point.z);
+            zhi = zhi.max(c.point.z);
+        }
+        // The patch spans the whole pad-face overlap: y +-11 mm, z from the face to the pad end.
+        assert!(
+            (yhi - ylo - 22.0 * MM).abs() < 0.5 * MM,
+            "{name}: y {ylo}..{yhi}"
+        );
+        assert!((zlo - z_face).abs() < 0.5 * MM && (zhi - (z_face + 54.0 * MM)).abs() < 0.5 * MM);
+    }
+    // The palm face lies on the box's bottom face: its four corners are contacts.
+    let palm = on_link(&out, 0);
+    for corner in [[-20.0, -15.0], [-20.0, 15.0], [20.0, -15.0], [20.0, 15.0]] {
+        let want = Point3::new(corner[0] * MM, corner[1] * MM, z_face);
+        assert!(
+            palm.iter().any(|c| (c.point - want).norm() < 0.5 * MM),
+            "corner {corner:?} missing from {palm:?}"
+        );
+    }
+    for c in &palm {
+        assert!(angle_deg(&c.normal, &Vector3::z()) < 1.0);
+        assert!((c.point.z - z_face).abs() < 0.5 * MM);
+    }
+}
+
+#[test]
+fn parallel_jaw_gets_a_line_contact_on_a_cylinder() {
+    // Cylinder along the approach, radius 15 mm, 128 segments (a vertex column at x = +-r).
+    let r = 15.0 * MM;
+    let mesh = z_cylinder(0.0, 0.0, r, 30.0 * MM, 90.0 * MM, 128);
+    let sim = jaw();
+    let out = grasp(&sim, &mesh, &[0.08]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    assert!(
+        (out.dofs[0] - 2.0 * r).abs() < 0.5 * MM,
+        "opening {}",
+        out.dofs[0]
+    );
+    // Points within the threshold band of a polygonal cylinder lie within sqrt(2 r tau) of the line.
+    let band = (2.0 * r * TAU).sqrt() + 0.5 * MM;
+    for (name, side) in [("finger_1", 1.0), ("finger_2", -1.0)] {
+        let cs = on_link(&out, link(&sim, name));
+        assert!(cs.len() >= 2, "{name}: {cs:?}");
+        for c in &cs {
+            assert!((c.point.x - side * r).abs() < 0.5 * MM, "{c:?}");
+            assert!(c.point.y.abs() < band, "{c:?}");
+            assert!(
+                angle_deg(&c.normal, &Vector3::new(-side, 0.0, 0.0)) < 1.0,
+                "{c:?}"
+            );
+        }
+        // The line runs from the palm face to the pad's end.
+        let zlo = cs.iter().map(|c| c.point.z).fold(1.0, f64::min);
+        let zhi = cs.iter().map(|c| c.point.z).fold(-1.0, f64::max);
+        assert!((zlo - 30.0 * MM).abs() < 0.5 * MM && (zhi - 84.0 * MM).abs() < 0.5 * MM);
+        // The exact line (y = 0) is among the contacts.
+        assert!(cs.iter().any(|c| c.point.y.abs() < 0.5 * MM));
+    }
+}
+
+#[test]
+fn parallel_jaw_touches_a_sphere_at_its_equator_and_pole() {
+    let r = 25.0 * MM;
+    let centre = [0.0, 0.0, 60.0 * MM];
+    let mesh = uv_sphere(centre, r, 64, 32);
+    let sim = jaw();
+    let out = grasp(&sim, &mesh, &[0.08]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let c = Point3::from(centre);
+    // First contact: the palm face at the sphere's near pole.
+    assert!((out.approach_travel - (c.z - r)).abs() < TAU);
+    let palm = on_link(&out, 0);
+    assert_eq!(palm.len(), 1, "{palm:?}");
+    assert!((palm[0].point - Point3::new(0.0, 0.0, c.z - r)).norm() < 0.5 * MM);
+    assert!(angle_deg(&palm[0].normal, &Vector3::z()) < 1.0);
+    // Then one contact per pad at the equator, normal towards the centre.
+    for (name, side) in [("finger_1", 1.0), ("finger_2", -1.0)] {
+        let cs = on_link(&out, link(&sim, name));
+        assert_eq!(cs.len(), 1, "{name}: {cs:?}");
+        let want = Point3::new(side * r, 0.0, c.z);
+        assert!((cs[0].point - want).norm() < 0.5 * MM, "{:?}", cs[0]);
+        assert!(angle_deg(&cs[0].normal, &(c - cs[0].point)) < 1.0);
+    }
+}
+
+#[test]
+fn parallel_jaw_closes_on_a_one_millimetre_blade_without_passing_it() {
+    // A blade 1 mm thick (x), 200 mm long (y), standing 40 mm ahead: the palm meets its edge.
+    let mesh = cuboid(mm([-0.5, -100.0, 40.0]), mm([0.5, 100.0, 120.0]));
+    let sim = jaw();
+    let out = grasp(&sim, &mesh, &[0.08]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    assert!((out.approach_travel - 40.0 * MM).abs() < TAU);
+    assert!(
+        out.dofs[0] >= 1.0 * MM && out.dofs[0] < 1.0 * MM + TAU,
+        "opening {}",
+        out.dofs[0]
+    );
+    for (name, side) in [("finger_1", 1.0), ("finger_2", -1.0)] {
+        let cs = on_link(&out, link(&sim, name));
+        assert!(cs.len() >= 4, "{name}: {cs:?}");
+        for c in cs {
+            assert!((c.point.x - side * 0.5 * MM).abs() < 0.05 * MM);
+            assert!(angle_deg(&c.normal, &Vector3::new(-side, 0.0, 0.0)) < 1.0);
+        }
+    }
+}
+
+// ------------------------------------------------------------------ Barrett
+
+#[test]
+fn barrett_sphere_first_touches_the_knuckles_then_wraps() {
+    let r = 40.0 * MM;
+    let centre = Point3::new(0.0, 0.0, 100.0 * MM);
+    let mesh = uv_sphere([centre.x, centre.y, centre.z], r, 360, 180);
+    let sim = barrett();
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    // By hand: the sphere meets the knuckles' inner top edges (x_in, z_top) when its centre
+    // is z_top + sqrt(r^2 - x_in^2) above the palm face; the knuckles stand proud of the face.
+    let (x1, z1) = knuckle_inner_top(&sim, "f1_knuckle");
+    let (x2, z2) = knuckle_inner_top(&sim, "f2_knuckle");
+    assert!((x1 - x2).abs() < 1e-9 && (z1 - z2).abs() < 1e-9);
+    let height = z1 + (r * r - x1 * x1).sqrt();
+    let travel = centre.z - height;
+    assert!(
+        (out.approach_travel - travel).abs() < 0.5 * MM,
+        "{} vs {travel}",
+        out.approach_travel
+    );
+    for (name, side) in [("f1_knuckle", 1.0), ("f2_knuckle", -1.0)] {
+        let cs = on_link(&out, link(&sim, name));
+        let closest = cs
+            .iter()
+            .min_by(|a, b| a.separation.total_cmp(&b.separation))
+            .unwrap();
+        let want = Point3::new(side * x1, 0.0, z1 + travel);
+        assert!(
+            (closest.point - want).norm() < 0.5 * MM,
+            "{name}: {closest:?} vs {want:?}"
+        );
+        assert!(angle_deg(&closest.normal, &(centre - want)) < 1.0);
+        // The rest of the threshold band along the edge (a gap of tau at sqrt(2 r tau)).
+        for c in cs {
+            assert!(
+                (c.point - want).norm() < (2.0 * r * TAU).sqrt() + 0.5 * MM,
+                "{c:?}"
+            );
+        }
+    }
+    // Every contact lies on the sphere with the radial normal, and every finger touches it.
+    check_curved(&out, r, |p| p - centre);
+    for f in ["f1", "f2", "f3"] {
+        let touching = out.contacts.iter().any(|c| {
+            let name = &sim.hand().links()[c.link].name;
+            name.starts_with(f) && !name.ends_with("knuckle")
+        });
+        assert!(touching, "finger {f} does not touch: {:?}", out.dofs);
+    }
+    // Every finger stopped before its limit.
+    for d in 1..4 {
+        assert!(
+            out.dofs[d] < sim.hand().dofs()[d].upper - 1e-3,
+            "{:?}",
+            out.dofs
+        );
+    }
+}
+
+#[test]
+fn barrett_cylinder_contacts_lie_on_its_surface_with_radial_normals() {
+    // Cylinder along the palm x axis (across the fingers' closing planes).
+    let r = 35.0 * MM;
+    let h = 90.0 * MM;
+    let z_cyl = z_cylinder(0.0, 0.0, r, -100.0 * MM, 100.0 * MM, 360);
+    // Turn its axis from z onto x (a proper rotation keeps the winding outward).
+    let mesh = mapped(z_cyl, |p| Point3::new(p.z, p.y, -p.x + h));
+    let sim = barrett();
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    // By hand: the cylinder's lowest line meets the knuckles' top faces.
+    let (x_in, z_top) = knuckle_inner_top(&sim, "f1_knuckle");
+    let travel = h - r - z_top;
+    assert!((out.approach_travel - travel).abs() < 0.5 * MM);
+    for (name, side) in [("f1_knuckle", 1.0), ("f2_knuckle", -1.0)] {
+        let cs = on_link(&out, link(&sim, name));
+        assert!(cs.len() >= 2, "{name}: {cs:?}");
+        // A line contact along x across the knuckle top, at y = 0 of the cylinder's bottom.
+        let xs: Vec<f64> = cs.iter().map(|c| c.point.x * side).collect();
+        let lo = xs.iter().copied().fold(1.0, f64::min);
+        assert!((lo - x_in).abs() < 0.5 * MM, "{name}: inner end {lo}");
+        for c in &cs {
+            assert!(c.point.y.abs() < (2.0 * r * TAU).sqrt() + 0.5 * MM);
+            assert!((c.point.z - (z_top + travel)).abs() < 0.5 * MM);
+        }
+    }
+    check_curved(&out, r, |p| Vector3::new(0.0, p.y, p.z - h));
+    for f in ["f1_", "f2_", "f3_"] {
+        assert!(
+            out.contacts.iter().any(|c| {
+                let n = &sim.hand().links()[c.link].name;
+                n.starts_with(f) && !n.ends_with("knuckle")
+            }),
+            "finger {f} does not touch"
+        );
+    }
+}
+
+#[test]
+fn barrett_box_contacts_lie_on_faces_with_face_normals() {
+    let half = 30.0 * MM;
+    let z0 = 60.0 * MM;
+    let mesh = cuboid([-half, -half, z0], [half, half, z0 + 2.0 * half]);
+    let sim = barrett();
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let (x_in, z_top) = knuckle_inner_top(&sim, "f1_knuckle");
+    let travel = z0 - z_top;
+    assert!((out.approach_travel - travel).abs() < 0.5 * MM);
+    // The knuckle tops lie flat on the bottom face: the overlap rectangle's corners.
+    let hand = sim.hand();
+    let poses = hand.forward(&[0.0; 4]).unwrap();
+    for (name, side) in [("f1_knuckle", 1.0), ("f2_knuckle", -1.0)] {
+        let l = link(&sim, name);
+        let (lo, hi) = hand.links()[l].shapes[0].aabb(&poses[l].pose);
+        let cs = on_link(&out, l);
+        let (ylo, yhi) = (lo.y.max(-half), hi.y.min(half));
+        for (x, y) in [(x_in, ylo), (x_in, yhi), (half, ylo), (half, yhi)] {
+            let want = Point3::new(side * x, y, z0);
+            assert!(
+                cs.iter().any(|c| (c.point - want).norm() < 0.5 * MM),
+                "{name}: corner {want:?} missing"
+            );
+        }
+    }
+    // Every contact is on the box surface; on a face (away from edges) its normal is the
+    // face's inward normal, on an edge it lies between the two faces' normals.
+    let lo = Point3::new(-half, -half, z0);
+    let hi = Point3::new(half, half, z0 + 2.0 * half);
+    for c in &out.contacts {
+        let mut faces = Vec::new();
+        for i in 0..3 {
+            if (c.point[i] - lo[i]).abs() < 0.5 * MM {
+                let mut n = Vector3::zeros();
+                n[i] = 1.0;
+                faces.push(n);
+            }
+            if (c.point[i] - hi[i]).abs() < 0.5 * MM {
+                let mut n = Vector3::zeros();
+                n[i] = -1.0;
+                faces.push(n);
+            }
+            assert!(c.point[i] > lo[i] - 0.5 * MM && c.point[i] < hi[i] + 0.5 * MM);
+        }
+        assert!(!faces.is_empty(), "{c:?} is off the surface");
+        if faces.len() == 1 {
+            assert!(angle_deg(&c.normal, &faces[0]) < 1.0, "{c:?}");
+        } else {
+            assert!(faces.iter().all(|n| c.normal.dot(n) > -1e-6), "{c:?}");
+        }
+    }
+}
+
+#[test]
+fn barrett_approach_stops_on_a_one_millimetre_plate_face_on() {
+    let z0 = 50.0 * MM;
+    let mesh = cuboid([-0.06, -0.06, z0], [0.06, 0.06, z0 + 1.0 * MM]);
+    let sim = barrett();
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let (_, z_top) = knuckle_inner_top(&sim, "f1_knuckle");
+    assert!(
+        (out.approach_travel - (z0 - z_top)).abs() < TAU,
+        "{}",
+        out.approach_travel
+    );
+    // Nothing ended beyond the plate.
+    for c in &out.contacts {
+        assert!(c.point.z < z0 + 0.5 * MM, "{c:?}");
+    }
+}
+
+#[test]
+fn barrett_meets_a_one_millimetre_blade_edge_on_and_f3_stops_at_it() {
+    // A blade 1 mm thick across x = 0, long in y, standing 30 mm ahead of the palm face:
+    // the F3 bracket (|x| <= 12.3 mm) meets its edge; F3, straddling x = 0, then rotates
+    // into the edge and must stop there rather than sweep through it.
+    let z0 = 30.0 * MM;
+    let mesh = cuboid(mm([-0.5, -100.0, 30.0]), mm([0.5, 100.0, 150.0]));
+    let sim = barrett();
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let bracket_top = sim.hand().links()[0].shapes[1]
+        .aabb(&Isometry3::identity())
+        .1
+        .z;
+    assert!(
+        (out.approach_travel - (z0 - bracket_top)).abs() < TAU,
+        "{}",
+        out.approach_travel
+    );
+    // F3's proximal link stops on the blade's end corner within a degree (it starts 0.9 mm
+    // below the edge); breakaway then lets its distal joint close on to the limit.
+    assert!(
+        !on_link(&out, link(&sim, "f3_proximal")).is_empty(),
+        "F3 did not touch the blade: joints {:?}",
+        out.joints
+    );
+    assert!(
+        out.joints[joint(&sim, "f3_j0")] < 1.0f64.to_radians(),
+        "{:?}",
+        out.joints
+    );
+    // Every contact is on the blade's edge or faces; no link got past it.
+    for c in &out.contacts {
+        assert!(c.point.x.abs() <= 0.5 * MM + 1e-9, "{c:?}");
+    }
+}
+
+/// A scene for breakaway: a plate the knuckles meet on the approach, and a bar over F3's
+/// proximal link (palm frame y in [y0, y1], z from the plate plane + dz up).
+fn breakaway_scene(sim: &GraspSim, y0: f64, y1: f64, dz: f64, height: f64) -> TriMesh {
+    let (_, z_top) = knuckle_inner_top(sim, "f1_knuckle");
+    let base = 60.0 * MM;
+    let plate = cuboid(mm([-45.0, -30.0, 0.0]), mm([45.0, 30.0, 10.0]));
+    let bar = cuboid(
+        [-20.0 * MM, y0, dz - z_top],
+        [20.0 * MM, y1, dz - z_top + height],
+    );
+    mapped(union(plate, &bar), |p| Point3::new(p.x, p.y, p.z + base))
+}
+
+#[test]
+fn barrett_breakaway_proximal_contact_lets_the_distal_wrap() {
+    let sim = barrett();
+    let mesh = breakaway_scene(&sim, -98.0 * MM, -70.0 * MM, 35.0 * MM, 60.0 * MM);
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let (prox, dist) = (joint(&sim, "f3_j0"), joint(&sim, "f3_j1"));
+    let q = out.dofs[3];
+    let coupling = sim.hand().joints()[dist].coupling.unwrap();
+    // The proximal joint stopped early; the distal followed the DoF on to a later contact.
+    assert!(
+        on_link(&out, link(&sim, "f3_proximal")).len() >= 1,
+        "{:?}",
+        out.contacts
+    );
+    assert!(
+        on_link(&out, link(&sim, "f3_distal")).len() >= 1,
+        "{:?}",
+        out.joints
+    );
+    assert!(
+        out.joints[prox] < q - 0.05,
+        "proximal {} vs dof {q}",
+        out.joints[prox]
+    );
+    assert!((out.joints[dist] - (coupling.ratio * q + coupling.offset)).abs() < 1e-12);
+    assert!(
+        q < sim.hand().dofs()[3].upper - 1e-3,
+        "the distal wrapped to a contact"
+    );
+    // Without breakaway the same contact stops the whole finger.
+    let text = crate::hand::BARRETT_BH8_280_TOML.replace(
+        "name = \"f3\"              # d3\nclosing = \"increase\"\nbreakaway = true",
+        "name = \"f3\"\nclosing = \"increase\"\nbreakaway = false",
+    );
+    assert_ne!(text, crate::hand::BARRETT_BH8_280_TOML);
+    let rigid = GraspSim::new(Hand::from_toml_str(&text).unwrap(), GraspConfig::default()).unwrap();
+    let stiff = grasp(&rigid, &mesh, &[0.0; 4]);
+    let q2 = stiff.dofs[3];
+    assert!((stiff.joints[prox] - q2).abs() < 1e-12);
+    assert!((stiff.joints[dist] - (coupling.ratio * q2 + coupling.offset)).abs() < 1e-12);
+    assert!(
+        (q2 - out.joints[prox]).abs() < 1e-9,
+        "stopped where the proximal stopped"
+    );
+    assert!(on_link(&stiff, link(&sim, "f3_distal")).is_empty());
+}
+
+#[test]
+fn barrett_distal_contact_stops_the_whole_finger() {
+    let sim = barrett();
+    // A bar far out over F3's distal link only.
+    let mesh = breakaway_scene(&sim, -160.0 * MM, -135.0 * MM, 50.0 * MM, 30.0 * MM);
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let (prox, dist) = (joint(&sim, "f3_j0"), joint(&sim, "f3_j1"));
+    let q = out.dofs[3];
+    assert!(
+        !on_link(&out, link(&sim, "f3_distal")).is_empty(),
+        "{:?}",
+        out.dofs
+    );
+    assert!(on_link(&out, link(&sim, "f3_proximal")).is_empty());
+    assert!(q > 0.01 && q < sim.hand().dofs()[3].upper - 0.1, "{q}");
+    assert!((out.joints[prox] - q).abs() < 1e-12);
+    let c = sim.hand().joints()[dist].coupling.unwrap();
+    assert!((out.joints[dist] - (c.ratio * q + c.offset)).abs() < 1e-12);
+}
+
+#[test]
+fn barrett_fingers_stop_on_each_other_with_nothing_between() {
+    // Only the plate (the knuckles touch it); with spread 0 the fingers close over the
+    // palm, and self-collision (finger vs finger, distal vs palm) stops them before the limit.
+    let sim = barrett();
+    let mesh = cuboid(mm([-45.0, -30.0, 60.0]), mm([45.0, 30.0, 70.0]));
+    let out = grasp(&sim, &mesh, &[0.0; 4]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let hand = sim.hand();
+    let poses: Vec<Isometry3<f64>> = out.link_poses.clone();
+    // No enabled hand pair overlaps at the end.
+    for (a, b) in hand.self_collision_pairs() {
+        for sa in &sim.shapes[a] {
+            for sb in &sim.shapes[b] {
+                if let Some(w) = parry::witness_between(&poses[a], sa, &poses[b], sb, TAU).unwrap()
+                {
+                    assert!(
+                        w.3 > -TAU,
+                        "{} / {}: {}",
+                        hand.links()[a].name,
+                        hand.links()[b].name,
+                        w.3
+                    );
+                }
+            }
+        }
+    }
+}
+
+// ------------------------------------------------------------------ exactness of the sweeps
+
+#[test]
+fn rotational_sweep_agrees_with_parry_nonlinear_cast() {
+    use parry3d_f64::math::{Pose as PPose, Vector as PVec};
+    use parry3d_f64::query::{NonlinearRigidMotion, cast_shapes_nonlinear};
+    use parry3d_f64::shape::{Cuboid, TriMesh as PTriMesh};
+    // One revolute finger (a box) hinged at the palm; an obstacle in its sweep.
+    let toml = r#"
+        name = "hinge"
+        units = { length = "mm", angle = "deg" }
+        [[dof]]
+        name = "q"
+        closing = "increase"
+        [[link]]
+        name = "palm"
+        material = "metal"
+        [[link.shape]]
+        type = "box"
+        min = [-10, -10, -10]
+        max = [10, 10, 0]
+        [[link]]
+        name = "finger"
+        material = "metal"
+        [[link.shape]]
+        type = "box"
+        min = [0, -5, 0]
+        max = [60, 5, 8]
+        [[joint]]
+        name = "hinge"
+        type = "revolute"
+        parent = "palm"
+        child = "finger"
+        origin = { xyz = [20, 0, 0] }
+        axis = [0, -1, 0]
+        lower = 0
+        upper = 120
+        dof = "q"
+    "#;
+    let hand = Hand::from_toml_str(toml).unwrap();
+    let sim = GraspSim::new(hand.clone(), GraspConfig::default()).unwrap();
+    // Obstacle: a slab above the finger, with a plate the palm meets on the approach.
+    let plate = cuboid(mm([-15.0, -15.0, 20.0]), mm([15.0, 15.0, 25.0]));
+    let slab = cuboid(mm([40.0, -20.0, 30.0]), mm([70.0, 20.0, 36.0]));
+    let slanted = mapped(slab, |p| {
+        // Tilt the slab about y so the contact is not symmetric.
+        let (s, c) = (0.3f64.sin(), 0.3f64.cos());
+        let (x, z) = (p.x - 55.0 * MM, p.z - 33.0 * MM);
+        Point3::new(55.0 * MM + c * x + s * z, p.y, 45.0 * MM - s * x + c * z)
+    });
+    let mesh = union(plate, &slanted);
+    let out = grasp(&sim, &mesh, &[0.0]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    let ours = out.dofs[0];
+    assert!(ours > 0.05 && ours < 2.0, "{ours}");
+    assert!(!on_link(&out, 1).is_empty());
+    // parry's nonlinear cast of the same rotation, from the open pose after the approach.
+    let palm = out.link_poses[0];
+    let j = &hand.joints()[0];
+    let start = palm * j.transform(0.0);
+    let axis_world = palm.rotation * (j.origin.rotation * j.axis.into_inner());
+    let pivot_local = start.inverse() * (palm * Point3::from(j.origin.translation.vector));
+    let shape = &sim.shapes[1][0];
+    let vertices: Vec<PVec> = mesh
+        .vertices
+        .iter()
+        .map(|p| PVec::new(p.x, p.y, p.z))
+        .collect();
+    let pmesh = PTriMesh::new(vertices, mesh.triangles.clone()).unwrap();
+    let half = match &hand.links()[1].shapes[0].geometry {
+        crate::hand::Geometry::Box { half_extents } => *half_extents,
+        _ => unreachable!(),
+    };
+    let motion = NonlinearRigidMotion::new(
+        parry::to_pose(&(start * shape.local)),
+        parry::to_vec(&(shape.local.inverse() * pivot_local).coords),
+        PVec::ZERO,
+        parry::to_vec(&axis_world),
+    );
+    let hit = cast_shapes_nonlinear(
+        &motion,
+        &Cuboid::new(parry::to_vec(&half)),
+        &NonlinearRigidMotion::constant_position(PPose::IDENTITY),
+        &pmesh,
+        0.0,
+        2.0,
+        true,
+    )
+    .unwrap()
+    .expect("parry finds the impact");
+    let theirs = hit.time_of_impact;
+    // We stop 0.05..0.1 mm short; the finger's far end is at most ~60 mm from the hinge,
+    // the near obstacle point at least ~20 mm, so the angles differ by < 0.1 mm / 20 mm.
+    assert!(ours <= theirs + 1e-9, "ours {ours} passed parry's {theirs}");
+    assert!(
+        theirs - ours < 0.1 * MM / (20.0 * MM),
+        "ours {ours}, parry {theirs}"
+    );
+}
+
+#[test]
+fn fast_sweeps_never_tunnel_through_thin_walls() {
+    // The jaw closes from 80 mm on a blade 1 mm thick placed off-centre: finger 2 must stop
+    // at it whatever its position (the DoF is coupled, so the first touch stops both).
+    let sim = jaw();
+    for k in 0..8 {
+        let x = (-35.0 + 10.0 * f64::from(k)) * MM;
+        let mesh = union(
+            cuboid(mm([-10.0, -10.0, 30.0]), mm([10.0, 10.0, 40.0])),
+            &cuboid([x - 0.5 * MM, -0.04, 0.031], [x + 0.5 * MM, 0.04, 0.12]),
+        );
+        let out = grasp(&sim, &mesh, &[0.08]);
+        check_common(&sim, &mesh, &out);
+        // The blade is between the pads, so the final opening keeps it between them.
+        let f1 = out.link_poses[link(&sim, "finger_1")].translation.vector.x;
+        let f2 = out.link_poses[link(&sim, "finger_2")].translation.vector.x;
+        assert!(
+            f2 <= x - 0.5 * MM + 1e-9 && f1 >= x + 0.5 * MM - 1e-9,
+            "x {x}: pads {f2}..{f1}"
+        );
+    }
+}
+
+// ------------------------------------------------------------------ statuses
+
+#[test]
+fn approaching_away_from_the_object_misses() {
+    // The box is ahead of the palm face but clear of the palm body (66 mm deep).
+    let mesh = cuboid(mm([-20.0, -20.0, 100.0]), mm([20.0, 20.0, 140.0]));
+    let object = GraspObject::new(&mesh).unwrap();
+    let sim = jaw();
+    let pose = Pose {
+        position: Point3::origin(),
+        orientation: UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+    };
+    let out = sim.simulate_at(&object, &pose, &[0.08]).unwrap();
+    assert_eq!(out.status, GraspStatus::Missed);
+    assert!(out.contacts.is_empty());
+    assert_eq!(out.palm_pose, pose);
+    assert_eq!(out.dofs, vec![0.08]);
+    // Beside the object, approaching parallel to it, misses too.
+    let side = Pose {
+        position: Point3::new(0.3, 0.0, 0.0),
+        orientation: UnitQuaternion::identity(),
+    };
+    assert_eq!(
+        sim.simulate_at(&object, &side, &[0.08]).unwrap().status,
+        GraspStatus::Missed
+    );
+    // A short max approach misses what is farther.
+    let config = GraspConfig {
+        max_approach: 40.0 * MM,
+        ..GraspConfig::default()
+    };
+    let short = GraspSim::new(Hand::parallel_jaw().unwrap(), config).unwrap();
+    assert_eq!(
+        short
+            .simulate_at(&object, &at_origin(), &[0.08])
+            .unwrap()
+            .status,
+        GraspStatus::Missed
+    );
+}
+
+#[test]
+fn start_in_collision_backs_off_or_gives_up() {
+    let sim = jaw();
+    // The palm starts 5 mm inside the box: it backs off one step and approaches again.
+    let mesh = cuboid(mm([-20.0, -15.0, -5.0]), mm([20.0, 15.0, 60.0]));
+    let out = grasp(&sim, &mesh, &[0.08]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    check_common(&sim, &mesh, &out);
+    assert!(
+        (out.approach_travel - (-5.0 * MM)).abs() < TAU,
+        "{}",
+        out.approach_travel
+    );
+    assert!((out.palm_pose.position.z + 5.0 * MM).abs() < TAU);
+    // Deep inside a large closed box (wholly inside: no triangle is touched) it gives up.
+    let big = cuboid([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]);
+    let out = grasp(&sim, &big, &[0.08]);
+    assert_eq!(out.status, GraspStatus::StartInCollision);
+    assert!(out.contacts.is_empty());
+    assert_eq!(out.palm_pose, at_origin());
+    // With a long enough back-off it gets out and grasps the box's -z face from outside:
+    // the fingertips, 54 mm ahead of the palm face, touch first.
+    let config = GraspConfig {
+        max_backoff: 1.2,
+        backoff_step: 0.05,
+        ..GraspConfig::default()
+    };
+    let far = GraspSim::new(Hand::parallel_jaw().unwrap(), config).unwrap();
+    let out = grasp(&far, &big, &[0.08]);
+    assert_eq!(out.status, GraspStatus::Ok);
+    assert!(
+        (out.palm_pose.position.z + 1.054).abs() < TAU,
+        "{:?}",
+        out.palm_pose
+    );
+}
+
+#[test]
+fn the_same_inputs_give_bit_identical_outcomes() {
+    let mesh = uv_sphere([0.01, -0.005, 0.1], 0.04, 48, 24);
+    let pose = Pose {
+        position: Point3::new(0.0, 0.0, 0.0),
+        orientation: UnitQuaternion::from_euler_angles(0.05, -0.08, 0.3),
+    };
+    let run = || {
+        let sim = barrett();
+        let object = GraspObject::new(&mesh).unwrap();
+        sim.simulate_at(&object, &pose, &[0.7, 0.0, 0.0, 0.0])
+            .unwrap()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.status, GraspStatus::Ok);
+    assert!(!a.contacts.is_empty());
+    assert_eq!(a, b);
+    let bits = |o: &GraspOutcome| {
+        o.contacts
+            .iter()
+            .flat_map(|c| [c.point.x, c.point.y, c.point.z, c.normal.x, c.separation])
+            .chain(o.joints.iter().copied())
+            .map(f64::to_bits)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&a), bits(&b));
+}
+
+// ------------------------------------------------------------------ bad inputs
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let sim = jaw();
+    let good = cuboid(mm([-20.0, -20.0, 50.0]), mm([20.0, 20.0, 90.0]));
+    let object = GraspObject::new(&good).unwrap();
+    let nan = Pose {
+        position: Point3::new(f64::NAN, 0.0, 0.0),
+        orientation: UnitQuaternion::identity(),
+    };
+    assert!(matches!(
+        sim.simulate_at(&object, &nan, &[0.08]),
+        Err(GraspError::BadPregrasp(_))
+    ));
+    let skew = Pose {
+        position: Point3::origin(),
+        orientation: UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(2.0, 0.0, 0.0, 0.0)),
+    };
+    assert!(matches!(
+        sim.simulate_at(&object, &skew, &[0.08]),
+        Err(GraspError::BadPregrasp(_))
+    ));
+    assert!(matches!(
+        sim.simulate_at(&object, &at_origin(), &[0.08, 0.0]),
+        Err(GraspError::Hand(_))
+    ));
+    assert!(matches!(
+        sim.simulate_at(&object, &at_origin(), &[f64::NAN]),
+        Err(GraspError::Hand(_))
+    ));
+    let pregrasp = Pregrasp {
+        pose: at_origin(),
+        spread: 1.5,
+        target: Point3::origin(),
+    };
+    assert!(matches!(
+        sim.simulate(&object, &pregrasp),
+        Err(GraspError::BadPregrasp(_))
+    ));
+    // Meshes.
+    let empty = TriMesh {
+        vertices: vec![],
+        triangles: vec![],
+    };
+    assert!(matches!(
+        GraspObject::new(&empty),
+        Err(GraspError::BadMesh(_))
+    ));
+    let flat = TriMesh {
+        vertices: vec![
+            Point3::origin(),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(2.0, 0.0, 0.0),
+        ],
+        triangles: vec![[0, 1, 2], [0, 0, 1]],
+    };
+    assert!(matches!(
+        GraspObject::new(&flat),
+        Err(GraspError::BadMesh(_))
+    ));
+    let out_of_range = TriMesh {
+        vertices: vec![Point3::origin()],
+        triangles: vec![[0, 1, 7]],
+    };
+    assert!(matches!(
+        GraspObject::new(&out_of_range),
+        Err(GraspError::BadMesh(_))
+    ));
+    let mut inf = good.clone();
+    inf.vertices[3].y = f64::INFINITY;
+    assert!(matches!(
+        GraspObject::new(&inf),
+        Err(GraspError::BadMesh(_))
+    ));
+    // Materials and config.
+    let stone = GraspObject::new(&good).unwrap().with_material("cheese");
+    assert!(matches!(
+        sim.simulate_at(&stone, &at_origin(), &[0.08]),
+        Err(GraspError::UnknownMaterial { .. })
+    ));
+    let bad = GraspConfig {
+        contact_threshold: -1.0,
+        ..GraspConfig::default()
+    };
+    assert!(matches!(
+        GraspSim::new(Hand::parallel_jaw().unwrap(), bad),
+        Err(GraspError::InvalidConfig { .. })
+    ));
+}
+
+#[test]
+fn degenerate_triangles_are_skipped_and_indices_kept() {
+    // A box with degenerate triangles mixed in: contacts still name the caller's triangles.
+    let mut mesh = cuboid(mm([-20.0, -15.0, 30.0]), mm([20.0, 15.0, 90.0]));
+    let mut with_junk = TriMesh {
+        vertices: mesh.vertices.clone(),
+        triangles: Vec::new(),
+    };
+    for t in &mesh.triangles {
+        with_junk.triangles.push([t[0], t[0], t[1]]);
+        with_junk.triangles.push(*t);
+    }
+    let sim = jaw();
+    let clean = grasp(&sim, &mesh, &[0.08]);
+    let junk = grasp(&sim, &with_junk, &[0.08]);
+    assert_eq!(clean.contacts.len(), junk.contacts.len());
+    for (a, b) in clean.contacts.iter().zip(&junk.contacts) {
+        assert_eq!(b.triangle, 2 * a.triangle + 1);
+        assert_eq!(a.point, b.point);
+    }
+    // An inward-wound closed mesh is flipped for inside tests: starting inside still backs off.
+    for t in &mut mesh.triangles {
+        t.swap(1, 2);
+    }
+    let inside = mapped(mesh, |p| Point3::new(p.x, p.y, p.z - 35.0 * MM));
+    let out = grasp(&sim, &inside, &[0.08]);
+    assert_ne!(out.status, GraspStatus::StartInCollision);
+    assert!(out.approach_travel < 0.0);
+}
+
+// ------------------------------------------------------------------ many pregrasps
+
+#[test]
+fn unbiased_pregrasps_on_a_box_never_penetrate() {
+    let mesh = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
+    let max_radius = mesh
+        .vertices
+        .iter()
+        .map(|v| v.coords.norm())
+        .fold(0.0, f64::max);
+    let mapper = PregraspMapper::new(&mesh, Point3::origin(), max_radius).unwrap();
+    let object = GraspObject::new(&mesh).unwrap();
+    let sim = barrett();
+    let mut stream = crate::stream::Stream::new(7, 1, 0);
+    let mut ok = 0;
+    for _ in 0..60 {
+        let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
+        let p = mapper.unbiased(&x);
+        let out = sim.simulate(&object, &p).unwrap();
+        check_common(&sim, &mesh, &out);
+        if out.status == GraspStatus::Ok {
+            ok += 1;
+        }
+        // Unbiased pregrasps aim at the surface, so the approach always touches.
+        assert_ne!(out.status, GraspStatus::Missed, "{p:?}");
+    }
+    assert!(ok > 30, "{ok} of 60 ok");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn random_poses_and_soups_never_panic(
+        pos in proptest::array::uniform3(-0.2..0.2f64),
+        rot in proptest::array::uniform3(-PI..PI),
+        spread in 0.0..1.0f64,
+        soup in proptest::collection::vec(proptest::array::uniform3(-0.05..0.05f64), 3..30),
+    ) {
+        let n = soup.len() as u32;
+        let mesh = TriMesh {
+            vertices: soup.iter().map(|p| Point3::new(p[0], p[1], p[2])).collect(),
+            triangles: (0..n).map(|i| [i, (i * 7 + 1) % n, (i * 13 + 2) % n]).collect(),
+        };
+        let Ok(object) = GraspObject::new(&mesh) else { return Ok(()); };
+        let sim = barrett();
+        let pregrasp = Pregrasp {
+            pose: Pose {
+                position: Point3::new(pos[0], pos[1], pos[2]),
+                orientation: UnitQuaternion::from_euler_angles(rot[0], rot[1], rot[2]),
+            },
+            spread,
+            target: Point3::origin(),
+        };
+        let out = sim.simulate(&object, &pregrasp).unwrap();
+        prop_assert!(out.contacts.iter().all(|c| c.separation < TAU));
+        if out.status != GraspStatus::Ok {
+            prop_assert!(out.contacts.is_empty());
+        }
+    }
+}
+
+// ------------------------------------------------------------------ performance note
+
+/// Release measurement, not a test: `cargo test -p tg-core --release grasp_timing -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn grasp_timing_on_a_5k_triangle_sphere() {
+    let mesh = uv_sphere([0.0, 0.0, 0.0], 0.05, 72, 36);
+    eprintln!("triangles: {}", mesh.triangles.len());
+    let max_radius = 0.05;
+    let mapper = PregraspMapper::new(&mesh, Point3::origin(), max_radius).unwrap();
+    let object = GraspObject::new(&mesh).unwrap();
+    for (name, sim) in [("barrett", barrett()), ("parallel_jaw", jaw())] {
+        let mut stream = crate::stream::Stream::new(3, 0, 0);
+        let n = 2000;
+        let pregrasps: Vec<Pregrasp> = (0..n)
+            .map(|_| mapper.unbiased(&std::array::from_fn(|_| stream.next_f64())))
+            .collect();
+        let t = std::time::Instant::now();
+        let mut ok = 0;
+        let mut contacts = 0;
+        for p in &pregrasps {
+            let out = sim.simulate(&object, p).unwrap();
+            ok += usize::from(out.status == GraspStatus::Ok);
+            contacts += out.contacts.len();
+        }
+        let per = t.elapsed().as_secs_f64() / f64::from(n);
+        eprintln!(
+            "{name}: {:.1} us per grasp, {ok}/{n} ok, {:.1} contacts per grasp",
+            per * 1e6,
+            contacts as f64 / f64::from(n)
+        );
+    }
+}
