@@ -829,6 +829,16 @@ impl<'a> CloseState<'a> {
         self.link_speed(p.a) + p.b.map_or(0.0, |b| self.link_speed(b))
     }
 
+    /// How much longer any DoF can still move after time `s`.
+    fn horizon(&self, s: f64) -> f64 {
+        self.stop
+            .iter()
+            .zip(&self.span)
+            .filter(|(st, _)| st.is_none())
+            .map(|(_, &span)| (span - s).max(0.0))
+            .fold(0.0, f64::max)
+    }
+
     /// Every link's pose in the object frame at time `s`.
     fn poses(&self, s: f64) -> Result<Vec<Isometry3<f64>>, GraspError> {
         let values: Vec<f64> = (0..self.base.len())
@@ -872,21 +882,23 @@ impl<'a> CloseState<'a> {
         v
     }
 
-    /// The smallest distance between the pair's shapes, with the witness shape indices.
+    /// The smallest distance between the pair's shapes (or `cap` if it is at least
+    /// that), with the witness shape indices.
     fn distance(
         &self,
         p: &Pair,
         poses: &[Isometry3<f64>],
+        cap: f64,
     ) -> Result<(f64, usize, usize), GraspError> {
         let shapes = &self.sim.shapes;
         let empty: &[LinkShape] = &[];
         let sa = shapes.get(p.a).map_or(empty, |s| s.as_slice());
         let pa = poses.get(p.a).copied().unwrap_or_else(Isometry3::identity);
-        let mut best = (f64::INFINITY, 0, 0);
+        let mut best = (cap, 0, 0);
         for (i, a) in sa.iter().enumerate() {
             match p.b {
                 None => {
-                    let d = parry::distance_to_object(&pa, a, self.object)?;
+                    let d = parry::distance_to_object(&pa, a, self.object, best.0)?;
                     if d < best.0 {
                         best = (d, i, 0);
                     }
@@ -968,7 +980,7 @@ impl<'a> CloseState<'a> {
                 continue;
             }
             // GraspIt! disables pairs already touching when the hand is placed.
-            if self.distance(&pair, &poses)?.0 <= tau {
+            if self.distance(&pair, &poses, f64::INFINITY)?.0 <= tau {
                 continue;
             }
             pairs.push(pair);
@@ -1122,8 +1134,10 @@ impl<'a> CloseState<'a> {
                 return Ok(());
             };
             let poses = self.poses(s)?;
-            let (d, ia, ib) = self.distance(&p, &poses)?;
             let speed = self.pair_speed(&p);
+            // Farther than the pair can travel before every DoF ends needs no exact value.
+            let cap = speed * self.horizon(s) + 2.0 * tau;
+            let (d, ia, ib) = self.distance(&p, &poses, cap)?;
             let step = if d > stop_gap {
                 Some(d - target)
             } else if self.separating(&p, &poses, ia, ib)? {

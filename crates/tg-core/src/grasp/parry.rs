@@ -6,13 +6,16 @@
 //! object's pose is the identity) and returns nalgebra types.
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::partitioning::BvhNode;
 use parry3d_f64::query::{
-    self, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, ShapeCastOptions,
+    self, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, QueryDispatcher,
+    ShapeCastOptions,
 };
 use parry3d_f64::shape::{
-    Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape, TriMesh,
-    TriMeshFlags,
+    Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape,
+    SupportMap, TriMesh, TriMeshFlags, Triangle,
 };
 
 use super::GraspError;
@@ -291,7 +294,9 @@ pub(super) fn overlaps(
 }
 
 /// The travel along the unit `dir` (object frame) after which the shape comes within
-/// `gap` of the object, if that happens within `max_travel`.
+/// `gap` of the object, if that happens within `max_travel`: parry's exact linear shape
+/// cast against each candidate triangle, the candidates found best first in the mesh's
+/// tree with separating-axis (slab) bounds on the time of impact.
 pub(super) fn cast_linear(
     link: &Isometry3<f64>,
     s: &LinkShape,
@@ -301,37 +306,261 @@ pub(super) fn cast_linear(
     gap: f64,
 ) -> Result<Option<f64>, GraspError> {
     let pose = to_pose(&(link * s.local));
-    let options = ShapeCastOptions {
-        max_time_of_impact: max_travel,
-        target_distance: gap,
-        stop_at_penetration: true,
-        compute_impact_geometry_on_penetration: false,
+    let shape = s.dyn_shape();
+    let vel = to_vec(dir);
+    let Some(support) = shape.as_support_map() else {
+        let options = ShapeCastOptions {
+            max_time_of_impact: max_travel,
+            target_distance: gap,
+            stop_at_penetration: true,
+            compute_impact_geometry_on_penetration: false,
+        };
+        let hit = query::cast_shapes(
+            &pose,
+            vel,
+            shape,
+            &Pose::IDENTITY,
+            Vector::ZERO,
+            &object.mesh,
+            options,
+        )
+        .map_err(|_| unsupported("shape cast"))?;
+        return Ok(hit
+            .map(|h| h.time_of_impact)
+            .filter(|t| t.is_finite() && *t <= max_travel));
     };
-    let hit = query::cast_shapes(
-        &pose,
-        to_vec(dir),
-        s.dyn_shape(),
-        &Pose::IDENTITY,
-        Vector::ZERO,
-        &object.mesh,
-        options,
-    )
-    .map_err(|_| unsupported("shape cast"))?;
-    Ok(hit
-        .map(|h| h.time_of_impact)
-        .filter(|t| t.is_finite() && *t <= max_travel))
+    let extents = Extents::new(&pose, support);
+    let mesh = &object.mesh;
+    let n = mesh.num_triangles() as u32;
+    let best = mesh.bvh().find_best(
+        max_travel,
+        |node: &BvhNode, _| extents.entry_time_box(node.mins(), node.maxs(), vel, gap),
+        |id, best| {
+            if id >= n {
+                return None;
+            }
+            let t = mesh.triangle(id);
+            if extents.entry_time_triangle(&t, support, &pose, vel, gap) >= best {
+                return None;
+            }
+            let options = ShapeCastOptions {
+                max_time_of_impact: best,
+                target_distance: gap,
+                stop_at_penetration: true,
+                compute_impact_geometry_on_penetration: false,
+            };
+            // The triangle is static in the object frame; the shape moves at `vel`.
+            DefaultQueryDispatcher
+                .cast_shapes(&pose, vel, &t, shape, options)
+                .ok()
+                .flatten()
+                .map(|h| h.time_of_impact)
+                .filter(|toi| toi.is_finite())
+        },
+    );
+    Ok(best.map(|(_, t)| t).filter(|t| *t <= max_travel))
 }
 
-/// The distance between a link shape and the object (0 when they touch or overlap).
+/// The time window `(enter, leave)` in which an interval `[lo, hi]` moving at `v` per
+/// unit time overlaps the static `[b_lo, b_hi]`.
+fn slab_window(lo: f64, hi: f64, v: f64, b_lo: f64, b_hi: f64) -> (f64, f64) {
+    if v > 0.0 {
+        ((b_lo - hi) / v, (b_hi - lo) / v)
+    } else if v < 0.0 {
+        ((b_hi - lo) / v, (b_lo - hi) / v)
+    } else if lo <= b_hi && hi >= b_lo {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        (f64::INFINITY, f64::NEG_INFINITY)
+    }
+}
+
+/// Combines slab windows into the earliest possible time of contact (`f64::MAX`: never).
+fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+    for (a, b) in windows {
+        enter = enter.max(a);
+        leave = leave.min(b);
+    }
+    if enter <= leave && !enter.is_nan() {
+        enter
+    } else {
+        f64::MAX
+    }
+}
+
+/// Separating-axis bounds of one convex shape: its extent along the world axes and its
+/// own frame's axes. The gap between two sets' extents along any unit axis is a lower
+/// bound on their distance, and the shape's own axes make it tight for its faces, where
+/// the axis-aligned box of a rotated link is loose.
+struct Extents {
+    axes: [Vector; 6],
+    lo: [f64; 6],
+    hi: [f64; 6],
+}
+
+impl Extents {
+    fn new(pose: &Pose, shape: &dyn SupportMap) -> Self {
+        let r = pose.rotation;
+        let axes = [
+            Vector::X,
+            Vector::Y,
+            Vector::Z,
+            r * Vector::X,
+            r * Vector::Y,
+            r * Vector::Z,
+        ];
+        let mut lo = [0.0; 6];
+        let mut hi = [0.0; 6];
+        for (k, u) in axes.iter().enumerate() {
+            hi[k] = shape.support_point(pose, *u).dot(*u);
+            lo[k] = shape.support_point(pose, -*u).dot(*u);
+        }
+        Self { axes, lo, hi }
+    }
+
+    /// A lower bound on the distance to the axis-aligned box `mins..maxs` (0 if none found).
+    fn gap_to_box(&self, mins: Vector, maxs: Vector) -> f64 {
+        let c = (mins + maxs) * 0.5;
+        let h = (maxs - mins) * 0.5;
+        let mut gap = 0.0f64;
+        for k in 0..6 {
+            let u = self.axes[k];
+            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
+            let mid = c.dot(u);
+            gap = gap
+                .max(self.lo[k] - (mid + reach))
+                .max((mid - reach) - self.hi[k]);
+        }
+        gap
+    }
+
+    /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the box.
+    fn entry_time_box(&self, mins: Vector, maxs: Vector, vel: Vector, gap: f64) -> f64 {
+        let c = (mins + maxs) * 0.5;
+        let h = (maxs - mins) * 0.5;
+        entry_time((0..6).map(|k| {
+            let u = self.axes[k];
+            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
+            let mid = c.dot(u);
+            slab_window(
+                self.lo[k] - gap,
+                self.hi[k] + gap,
+                vel.dot(u),
+                mid - reach,
+                mid + reach,
+            )
+        }))
+    }
+
+    /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the
+    /// triangle; its normal is one more axis.
+    fn entry_time_triangle(
+        &self,
+        t: &Triangle,
+        support: &dyn SupportMap,
+        pose: &Pose,
+        vel: Vector,
+        gap: f64,
+    ) -> f64 {
+        let project = |u: Vector| {
+            let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
+            (pa.min(pb).min(pc), pa.max(pb).max(pc))
+        };
+        let normal = (t.b - t.a).cross(t.c - t.a).try_normalize().map(|n| {
+            let lo = support.support_point(pose, -n).dot(n);
+            let hi = support.support_point(pose, n).dot(n);
+            let plane = t.a.dot(n);
+            slab_window(lo - gap, hi + gap, vel.dot(n), plane, plane)
+        });
+        entry_time(
+            (0..6)
+                .map(|k| {
+                    let u = self.axes[k];
+                    let (b_lo, b_hi) = project(u);
+                    slab_window(self.lo[k] - gap, self.hi[k] + gap, vel.dot(u), b_lo, b_hi)
+                })
+                .chain(normal),
+        )
+    }
+
+    /// A lower bound on the distance from the shape (`support` at `pose`) to the
+    /// triangle (0 if none found); the triangle's normal is one more axis.
+    fn gap_to_triangle(&self, t: &Triangle, support: &dyn SupportMap, pose: &Pose) -> f64 {
+        let mut gap = 0.0f64;
+        if let Some(n) = (t.b - t.a).cross(t.c - t.a).try_normalize() {
+            let plane = t.a.dot(n);
+            let below = support.support_point(pose, -n).dot(n) - plane;
+            let above = plane - support.support_point(pose, n).dot(n);
+            gap = gap.max(below).max(above);
+        }
+        for k in 0..6 {
+            let u = self.axes[k];
+            let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
+            gap = gap
+                .max(self.lo[k] - pa.max(pb).max(pc))
+                .max(pa.min(pb).min(pc) - self.hi[k]);
+        }
+        gap
+    }
+}
+
+/// Below this distance (m) [`distance_to_object`] is exact.
+const EXACT_BELOW: f64 = 2e-3;
+
+/// A lower bound on the distance between a link shape and the object (0 when they touch
+/// or overlap), capped at `cap`. Below [`EXACT_BELOW`] it is the exact distance; above,
+/// it is within a factor of 2 of it, which is all conservative advancement needs far
+/// from contact and lets the search prune most of the mesh.
+///
+/// The mesh's bounding-volume tree is searched best first; a subtree is pruned when a
+/// separating-axis bound shows it cannot beat the best distance so far (the bound is
+/// doubled above [`EXACT_BELOW`]: a pruned subtree is then at least half the result).
 pub(super) fn distance_to_object(
     link: &Isometry3<f64>,
     s: &LinkShape,
     object: &ObjectShape,
+    cap: f64,
 ) -> Result<f64, GraspError> {
     let pose = to_pose(&(link * s.local));
-    query::distance(&pose, s.dyn_shape(), &Pose::IDENTITY, &object.mesh)
-        .map(|d| d.distance)
-        .map_err(|_| unsupported("distance"))
+    let shape = s.dyn_shape();
+    let Some(support) = shape.as_support_map() else {
+        let d = query::distance(&pose, shape, &Pose::IDENTITY, &object.mesh)
+            .map_err(|_| unsupported("distance"))?;
+        return Ok(d.distance.min(cap));
+    };
+    let extents = Extents::new(&pose, support);
+    let mesh = &object.mesh;
+    let n = mesh.num_triangles() as u32;
+    let best = mesh.bvh().find_best(
+        cap,
+        |node: &BvhNode, _| relaxed(extents.gap_to_box(node.mins(), node.maxs())),
+        |id, best| {
+            if id >= n {
+                return None;
+            }
+            let t = mesh.triangle(id);
+            if relaxed(extents.gap_to_triangle(&t, support, &pose)) >= best {
+                return None;
+            }
+            DefaultQueryDispatcher
+                .distance(&pose, &t, shape)
+                .ok()
+                .map(|d| d.distance)
+        },
+    );
+    // Every pruned subtree had a relaxed bound at least the final best (or the cap).
+    let found = best.map_or(cap, |(_, d)| d.min(cap));
+    Ok(if found <= EXACT_BELOW {
+        found
+    } else {
+        (0.5 * found).max(EXACT_BELOW)
+    })
+}
+
+/// A pruning bound relaxed by a factor of 2 above [`EXACT_BELOW`].
+fn relaxed(gap: f64) -> f64 {
+    if gap > EXACT_BELOW { 2.0 * gap } else { gap }
 }
 
 /// The distance between two link shapes (0 when they touch or overlap).
@@ -432,26 +661,41 @@ pub(super) fn manifold_contacts(
     out: &mut Vec<RawContact>,
 ) -> Result<(), GraspError> {
     let shape_pose = link * s.local;
-    let pos12 = to_pose(&shape_pose.inverse());
-    let mut manifolds: Vec<ContactManifold<(), ()>> = Vec::new();
-    // A fresh workspace: persistence across calls would make results history-dependent.
-    let mut workspace = None;
-    DefaultQueryDispatcher
-        .contact_manifolds(
-            &pos12,
-            s.dyn_shape(),
-            &object.mesh,
-            prediction,
-            &mut manifolds,
-            &mut workspace,
-        )
-        .map_err(|_| unsupported("contact manifolds"))?;
-    for m in &manifolds {
-        let normal = shape_pose.rotation * to_vector(m.local_n1);
+    let pose = to_pose(&shape_pose);
+    let shape = s.dyn_shape();
+    let Some(support) = shape.as_support_map() else {
+        return Err(unsupported("contact manifolds of a non-convex link shape"));
+    };
+    let extents = Extents::new(&pose, support);
+    let mesh = &object.mesh;
+    let aabb = shape.compute_aabb(&pose).loosened(prediction);
+    let pos12 = pose.inverse();
+    for id in mesh.bvh().intersect_aabb(&aabb) {
+        if id >= mesh.num_triangles() as u32 {
+            continue;
+        }
+        let t = mesh.triangle(id);
+        if extents.gap_to_triangle(&t, support, &pose) >= prediction {
+            continue;
+        }
+        // A fresh manifold each time: reusing one would make results history-dependent.
+        let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
+        DefaultQueryDispatcher
+            .contact_manifold_convex_convex(
+                &pos12,
+                shape,
+                &t,
+                None,
+                None,
+                prediction,
+                &mut manifold,
+            )
+            .map_err(|_| unsupported("contact manifolds"))?;
+        let normal = shape_pose.rotation * to_vector(manifold.local_n1);
         let Some(normal) = normal.try_normalize(1e-12) else {
             continue;
         };
-        for p in &m.points {
+        for p in &manifold.points {
             if !(p.dist < prediction) {
                 continue;
             }
@@ -459,7 +703,7 @@ pub(super) fn manifold_contacts(
                 object_point: to_point(p.local_p2),
                 hand_point: shape_pose * to_point(p.local_p1),
                 normal,
-                triangle: object.triangle(m.subshape2),
+                triangle: object.triangle(id),
                 separation: p.dist,
             });
         }

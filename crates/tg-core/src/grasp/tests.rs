@@ -1189,3 +1189,18 @@ fn grasp_timing_on_a_5k_triangle_sphere() {
         );
     }
 }
+#[test]
+#[ignore]
+fn debug_perf() {
+    let mesh = uv_sphere([0.0, 0.0, 0.0], 0.05, 72, 36);
+    let mapper = PregraspMapper::new(&mesh, Point3::origin(), 0.05).unwrap();
+    let object = GraspObject::new(&mesh).unwrap();
+    let sim = barrett();
+    let mut stream = crate::stream::Stream::new(3, 0, 0);
+    for _ in 0..3 {
+        let p = mapper.unbiased(&std::array::from_fn(|_| stream.next_f64()));
+        let t = std::time::Instant::now();
+        let out = sim.simulate(&object, &p).unwrap();
+        eprintln!("total {:?} {:?}", t.elapsed(), out.dofs);
+    }
+}
