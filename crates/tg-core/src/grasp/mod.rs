@@ -711,6 +711,8 @@ struct Pair {
     /// The pair cannot come within the target gap before this time.
     due: f64,
     active: bool,
+    /// The last separating direction found (object to link), a pruning axis for the next search.
+    hint: Option<Vector3<f64>>,
 }
 
 /// The closing phase: all closing DoFs advance at unit rate in a common time `s`.
@@ -882,25 +884,27 @@ impl<'a> CloseState<'a> {
         v
     }
 
-    /// The smallest distance between the pair's shapes (or `cap` if it is at least
-    /// that), with the witness shape indices.
+    /// The smallest distance between the pair's shapes (a lower bound, exact below 2 mm,
+    /// or `cap` if it is at least that), the witness shape indices, and for an object
+    /// pair the closest points (object, link) when known.
     fn distance(
         &self,
         p: &Pair,
         poses: &[Isometry3<f64>],
         cap: f64,
-    ) -> Result<(f64, usize, usize), GraspError> {
+    ) -> Result<(f64, usize, usize, Option<parry::Closest>), GraspError> {
         let shapes = &self.sim.shapes;
         let empty: &[LinkShape] = &[];
         let sa = shapes.get(p.a).map_or(empty, |s| s.as_slice());
         let pa = poses.get(p.a).copied().unwrap_or_else(Isometry3::identity);
-        let mut best = (cap, 0, 0);
+        let mut best = (cap, 0, 0, None);
         for (i, a) in sa.iter().enumerate() {
             match p.b {
                 None => {
-                    let d = parry::distance_to_object(&pa, a, self.object, best.0)?;
-                    if d < best.0 {
-                        best = (d, i, 0);
+                    let (d, w) =
+                        parry::distance_to_object(&pa, a, self.object, best.0, p.hint.as_ref())?;
+                    if d < best.0 || i == 0 {
+                        best = (d.min(best.0), i, 0, w);
                     }
                 }
                 Some(b) => {
@@ -909,7 +913,7 @@ impl<'a> CloseState<'a> {
                     for (k, bs) in sb.iter().enumerate() {
                         let d = parry::distance_between(&pa, a, &pb, bs)?;
                         if d < best.0 {
-                            best = (d, i, k);
+                            best = (d, i, k, None);
                         }
                     }
                 }
@@ -925,7 +929,14 @@ impl<'a> CloseState<'a> {
         poses: &[Isometry3<f64>],
         shape_a: usize,
         shape_b: usize,
+        closest: Option<parry::Closest>,
     ) -> Result<bool, GraspError> {
+        if let Some((p_obj, p_link)) = closest
+            && let Some(n) = (p_obj - p_link).try_normalize(1e-12)
+        {
+            let v = self.velocity(p.a, poses, &p_link);
+            return Ok(v.dot(&n) < -0.1 * v.norm());
+        }
         let prediction = self.sim.config.contact_threshold;
         let shapes = &self.sim.shapes;
         let Some(sa) = shapes.get(p.a).and_then(|s| s.get(shape_a)) else {
@@ -968,6 +979,7 @@ impl<'a> CloseState<'a> {
             speed: 0.0,
             due: 0.0,
             active: true,
+            hint: None,
         };
         for (l, shapes) in self.sim.shapes.iter().enumerate() {
             if !shapes.is_empty() && self.link_speed(l) > 0.0 {
@@ -1137,10 +1149,13 @@ impl<'a> CloseState<'a> {
             let speed = self.pair_speed(&p);
             // Farther than the pair can travel before every DoF ends needs no exact value.
             let cap = speed * self.horizon(s) + 2.0 * tau;
-            let (d, ia, ib) = self.distance(&p, &poses, cap)?;
+            let (d, ia, ib, closest) = self.distance(&p, &poses, cap)?;
+            let hint = closest
+                .and_then(|(o, l)| (l - o).try_normalize(1e-12))
+                .or(p.hint);
             let step = if d > stop_gap {
                 Some(d - target)
-            } else if self.separating(&p, &poses, ia, ib)? {
+            } else if self.separating(&p, &poses, ia, ib, closest)? {
                 Some((d - target).max(0.5 * target))
             } else {
                 None
@@ -1153,6 +1168,7 @@ impl<'a> CloseState<'a> {
                             d,
                             speed,
                             due: s + step / speed,
+                            hint,
                             ..p
                         };
                     }

@@ -10,7 +10,7 @@ use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::partitioning::BvhNode;
 use parry3d_f64::query::{
-    self, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, QueryDispatcher,
+    self, ClosestPoints, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, QueryDispatcher,
     ShapeCastOptions,
 };
 use parry3d_f64::shape::{
@@ -329,7 +329,7 @@ pub(super) fn cast_linear(
             .map(|h| h.time_of_impact)
             .filter(|t| t.is_finite() && *t <= max_travel));
     };
-    let extents = Extents::new(&pose, support);
+    let extents = Extents::new(&pose, support, None);
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let best = mesh.bvh().find_best(
@@ -394,29 +394,46 @@ fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
 /// bound on their distance, and the shape's own axes make it tight for its faces, where
 /// the axis-aligned box of a rotated link is loose.
 struct Extents {
-    axes: [Vector; 6],
-    lo: [f64; 6],
-    hi: [f64; 6],
+    axes: [Vector; 7],
+    lo: [f64; 7],
+    hi: [f64; 7],
+    /// How many of the axes are used (6, or 7 with a hint).
+    count: usize,
 }
 
 impl Extents {
-    fn new(pose: &Pose, shape: &dyn SupportMap) -> Self {
+    /// The extents along the world and shape axes, and along `hint` (a unit vector, e.g.
+    /// the last separating direction of this pair, which makes the bound nearly exact
+    /// for a convex neighbourhood of the object) if given.
+    fn new(pose: &Pose, shape: &dyn SupportMap, hint: Option<Vector>) -> Self {
         let r = pose.rotation;
-        let axes = [
+        let mut axes = [
             Vector::X,
             Vector::Y,
             Vector::Z,
             r * Vector::X,
             r * Vector::Y,
             r * Vector::Z,
+            Vector::Z,
         ];
-        let mut lo = [0.0; 6];
-        let mut hi = [0.0; 6];
-        for (k, u) in axes.iter().enumerate() {
-            hi[k] = shape.support_point(pose, *u).dot(*u);
-            lo[k] = shape.support_point(pose, -*u).dot(*u);
+        let mut count = 6;
+        if let Some(h) = hint.and_then(|h| h.try_normalize()) {
+            axes[6] = h;
+            count = 7;
         }
-        Self { axes, lo, hi }
+        let mut lo = [0.0; 7];
+        let mut hi = [0.0; 7];
+        for k in 0..count {
+            let u = axes[k];
+            hi[k] = shape.support_point(pose, u).dot(u);
+            lo[k] = shape.support_point(pose, -u).dot(u);
+        }
+        Self {
+            axes,
+            lo,
+            hi,
+            count,
+        }
     }
 
     /// A lower bound on the distance to the axis-aligned box `mins..maxs` (0 if none found).
@@ -424,7 +441,7 @@ impl Extents {
         let c = (mins + maxs) * 0.5;
         let h = (maxs - mins) * 0.5;
         let mut gap = 0.0f64;
-        for k in 0..6 {
+        for k in 0..self.count {
             let u = self.axes[k];
             let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
             let mid = c.dot(u);
@@ -439,7 +456,7 @@ impl Extents {
     fn entry_time_box(&self, mins: Vector, maxs: Vector, vel: Vector, gap: f64) -> f64 {
         let c = (mins + maxs) * 0.5;
         let h = (maxs - mins) * 0.5;
-        entry_time((0..6).map(|k| {
+        entry_time((0..self.count).map(|k| {
             let u = self.axes[k];
             let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
             let mid = c.dot(u);
@@ -474,7 +491,7 @@ impl Extents {
             slab_window(lo - gap, hi + gap, vel.dot(n), plane, plane)
         });
         entry_time(
-            (0..6)
+            (0..self.count)
                 .map(|k| {
                     let u = self.axes[k];
                     let (b_lo, b_hi) = project(u);
@@ -494,7 +511,7 @@ impl Extents {
             let above = plane - support.support_point(pose, n).dot(n);
             gap = gap.max(below).max(above);
         }
-        for k in 0..6 {
+        for k in 0..self.count {
             let u = self.axes[k];
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
             gap = gap
@@ -508,30 +525,38 @@ impl Extents {
 /// Below this distance (m) [`distance_to_object`] is exact.
 const EXACT_BELOW: f64 = 2e-3;
 
+/// The closest points of a link shape and the object: (on the object, on the link).
+pub(super) type Closest = (Point3<f64>, Point3<f64>);
+
 /// A lower bound on the distance between a link shape and the object (0 when they touch
-/// or overlap), capped at `cap`. Below [`EXACT_BELOW`] it is the exact distance; above,
-/// it is within a factor of 2 of it, which is all conservative advancement needs far
-/// from contact and lets the search prune most of the mesh.
+/// or overlap), capped at `cap`, with the closest points when they were found. Below
+/// [`EXACT_BELOW`] it is the exact distance; above, it is within a factor of 2 of it,
+/// which is all conservative advancement needs far from contact and lets the search
+/// prune most of the mesh.
 ///
 /// The mesh's bounding-volume tree is searched best first; a subtree is pruned when a
 /// separating-axis bound shows it cannot beat the best distance so far (the bound is
 /// doubled above [`EXACT_BELOW`]: a pruned subtree is then at least half the result).
+/// `hint` (object frame) is one more axis for the bounds: the pair's last separating
+/// direction keeps the search to a few triangles when a face lies almost tangent.
 pub(super) fn distance_to_object(
     link: &Isometry3<f64>,
     s: &LinkShape,
     object: &ObjectShape,
     cap: f64,
-) -> Result<f64, GraspError> {
+    hint: Option<&Vector3<f64>>,
+) -> Result<(f64, Option<Closest>), GraspError> {
     let pose = to_pose(&(link * s.local));
     let shape = s.dyn_shape();
     let Some(support) = shape.as_support_map() else {
         let d = query::distance(&pose, shape, &Pose::IDENTITY, &object.mesh)
             .map_err(|_| unsupported("distance"))?;
-        return Ok(d.distance.min(cap));
+        return Ok((d.distance.min(cap), None));
     };
-    let extents = Extents::new(&pose, support);
+    let extents = Extents::new(&pose, support, hint.map(to_vec));
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
+    let closest = std::cell::Cell::new(None);
     let best = mesh.bvh().find_best(
         cap,
         |node: &BvhNode, _| relaxed(extents.gap_to_box(node.mins(), node.maxs())),
@@ -543,18 +568,32 @@ pub(super) fn distance_to_object(
             if relaxed(extents.gap_to_triangle(&t, support, &pose)) >= best {
                 return None;
             }
-            DefaultQueryDispatcher
-                .distance(&pose, &t, shape)
-                .ok()
-                .map(|d| d.distance)
+            // GJK, not the dispatcher: its triangle-cuboid and cuboid-cuboid answers are
+            // separating-axis estimates whose points need not be the closest ones.
+            match query::details::closest_points_support_map_support_map(&pose, &t, support, best) {
+                ClosestPoints::WithinMargin(p_obj, p_link) => {
+                    let p_link = pose * p_link;
+                    let d = (p_link - p_obj).length();
+                    (d < best).then(|| {
+                        closest.set(Some((to_point(p_obj), to_point(p_link))));
+                        d
+                    })
+                }
+                ClosestPoints::Intersecting => {
+                    closest.set(None);
+                    Some(0.0)
+                }
+                _ => None,
+            }
         },
     );
     // Every pruned subtree had a relaxed bound at least the final best (or the cap).
     let found = best.map_or(cap, |(_, d)| d.min(cap));
+    let witness = best.and(closest.get());
     Ok(if found <= EXACT_BELOW {
-        found
+        (found, witness)
     } else {
-        (0.5 * found).max(EXACT_BELOW)
+        ((0.5 * found).max(EXACT_BELOW), witness)
     })
 }
 
@@ -563,21 +602,24 @@ fn relaxed(gap: f64) -> f64 {
     if gap > EXACT_BELOW { 2.0 * gap } else { gap }
 }
 
-/// The distance between two link shapes (0 when they touch or overlap).
+/// The distance between two link shapes (0 when they touch or overlap), by GJK.
 pub(super) fn distance_between(
     la: &Isometry3<f64>,
     a: &LinkShape,
     lb: &Isometry3<f64>,
     b: &LinkShape,
 ) -> Result<f64, GraspError> {
-    query::distance(
-        &to_pose(&(la * a.local)),
-        a.dyn_shape(),
-        &to_pose(&(lb * b.local)),
-        b.dyn_shape(),
-    )
-    .map(|d| d.distance)
-    .map_err(|_| unsupported("distance"))
+    let (pa, pb) = (to_pose(&(la * a.local)), to_pose(&(lb * b.local)));
+    match (a.dyn_shape().as_support_map(), b.dyn_shape().as_support_map()) {
+        (Some(sa), Some(sb)) => Ok(query::details::distance_support_map_support_map(
+            &pa.inv_mul(&pb),
+            sa,
+            sb,
+        )),
+        _ => query::distance(&pa, a.dyn_shape(), &pb, b.dyn_shape())
+            .map(|d| d.distance)
+            .map_err(|_| unsupported("distance")),
+    }
 }
 
 /// Closest points of a near pair: (point on the first, point on the second, unit normal
@@ -666,7 +708,7 @@ pub(super) fn manifold_contacts(
     let Some(support) = shape.as_support_map() else {
         return Err(unsupported("contact manifolds of a non-convex link shape"));
     };
-    let extents = Extents::new(&pose, support);
+    let extents = Extents::new(&pose, support, None);
     let mesh = &object.mesh;
     let aabb = shape.compute_aabb(&pose).loosened(prediction);
     let pos12 = pose.inverse();

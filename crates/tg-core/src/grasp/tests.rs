@@ -1199,8 +1199,7 @@ fn debug_perf() {
     let mut stream = crate::stream::Stream::new(3, 0, 0);
     for _ in 0..3 {
         let p = mapper.unbiased(&std::array::from_fn(|_| stream.next_f64()));
-        let t = std::time::Instant::now();
-        let out = sim.simulate(&object, &p).unwrap();
-        eprintln!("total {:?} {:?}", t.elapsed(), out.dofs);
+        let _ = sim.simulate(&object, &p).unwrap();
     }
 }
+
