@@ -503,20 +503,33 @@ impl Extents {
 
     /// A lower bound on the distance from the shape (`support` at `pose`) to the
     /// triangle (0 if none found); the triangle's normal is one more axis.
-    fn gap_to_triangle(&self, t: &Triangle, support: &dyn SupportMap, pose: &Pose) -> f64 {
+    /// It stops as soon as the bound reaches `enough` (the caller prunes from there on).
+    fn gap_to_triangle(
+        &self,
+        t: &Triangle,
+        support: &dyn SupportMap,
+        pose: &Pose,
+        enough: f64,
+    ) -> f64 {
         let mut gap = 0.0f64;
-        if let Some(n) = (t.b - t.a).cross(t.c - t.a).try_normalize() {
-            let plane = t.a.dot(n);
-            let below = support.support_point(pose, -n).dot(n) - plane;
-            let above = plane - support.support_point(pose, n).dot(n);
-            gap = gap.max(below).max(above);
-        }
         for k in 0..self.count {
             let u = self.axes[k];
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
             gap = gap
                 .max(self.lo[k] - pa.max(pb).max(pc))
                 .max(pa.min(pb).min(pc) - self.hi[k]);
+        }
+        if gap >= enough {
+            return gap;
+        }
+        // The normal axis costs two support queries, so it comes last.
+        if let Some(n) = (t.b - t.a).cross(t.c - t.a).try_normalize() {
+            let plane = t.a.dot(n);
+            gap = gap.max(support.support_point(pose, -n).dot(n) - plane);
+            if gap >= enough {
+                return gap;
+            }
+            gap = gap.max(plane - support.support_point(pose, n).dot(n));
         }
         gap
     }
@@ -565,7 +578,9 @@ pub(super) fn distance_to_object(
                 return None;
             }
             let t = mesh.triangle(id);
-            if relaxed(extents.gap_to_triangle(&t, support, &pose)) >= best {
+            // relaxed(gap) >= best holds from this gap on.
+            let enough = if 0.5 * best > EXACT_BELOW { 0.5 * best } else { best };
+            if relaxed(extents.gap_to_triangle(&t, support, &pose, enough)) >= best {
                 return None;
             }
             // GJK, not the dispatcher: its triangle-cuboid and cuboid-cuboid answers are
@@ -717,7 +732,7 @@ pub(super) fn manifold_contacts(
             continue;
         }
         let t = mesh.triangle(id);
-        if extents.gap_to_triangle(&t, support, &pose) >= prediction {
+        if extents.gap_to_triangle(&t, support, &pose, prediction) >= prediction {
             continue;
         }
         // A fresh manifold each time: reusing one would make results history-dependent.

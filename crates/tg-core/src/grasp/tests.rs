@@ -1197,7 +1197,7 @@ fn debug_perf() {
     let object = GraspObject::new(&mesh).unwrap();
     let sim = barrett();
     let mut stream = crate::stream::Stream::new(3, 0, 0);
-    for _ in 0..3 {
+    for _ in 0..300 {
         let p = mapper.unbiased(&std::array::from_fn(|_| stream.next_f64()));
         let _ = sim.simulate(&object, &p).unwrap();
     }
