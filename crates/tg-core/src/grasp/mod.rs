@@ -26,25 +26,38 @@
 //!    its first contact, whatever the geometry's thickness) and it handles every joint
 //!    chain: a Barrett distal link turns about two parallel axes at once while its
 //!    proximal joint still moves, which is no single fixed-centre rotation, so parry's
-//!    `cast_shapes_nonlinear` cannot express it. A pair closer than half the contact
-//!    threshold is a contact unless the link is clearly moving away from it (GraspIt!'s
-//!    `contactsPreventMotion`).
+//!    `cast_shapes_nonlinear` cannot express it (a test checks the two agree where parry's
+//!    can: one hinge). Distances come from GJK against the candidate triangles of a
+//!    best-first search of the mesh's tree; they are exact below 2 mm and within a factor
+//!    of 2 above, which only shortens the steps far from contact. A pair closer than half
+//!    the contact threshold is a contact unless the link is clearly moving away from it
+//!    (GraspIt!'s `contactsPreventMotion`).
 //!    Stop rules (sheet 1.5): a contact on a link stops the moving joints from the palm to
 //!    that link. With a breakaway DoF only those joints stop and the DoF's other joints
 //!    keep closing (a Barrett proximal contact lets the distal joint wrap on); without
 //!    breakaway the whole DoF stops. Self-collisions (pairs the hand enables, and not
 //!    already within the threshold in the open hand, as GraspIt!'s load-time rule) stop
 //!    fingers the same way.
-//! 4. **Contacts.** parry contact manifolds of every link shape against the mesh with the
-//!    contact threshold as prediction: a face lying on the object gives the clipped patch
-//!    corners, not one point. Points closer than the threshold are contacts. Duplicates
-//!    within [`GraspConfig::merge_radius`] on both bodies (same link) are merged keeping
-//!    the closer pair, as GraspIt!'s `CONTACT_DUPLICATE_THRESHOLD`. Each contact gets the
-//!    static friction coefficient of (link material, object material) from the
-//!    [`FrictionTable`].
+//! 4. **Contacts.** parry contact manifolds of every link shape against each nearby
+//!    triangle with the contact threshold as prediction: a face lying on the object gives
+//!    the clipped patch corners, not one point. Points closer than the threshold are
+//!    contacts; on a curved surface that includes the band around the tangent point where
+//!    the gap is still under the threshold, as in GraspIt!. Duplicates within
+//!    [`GraspConfig::merge_radius`] on both bodies (same link) are merged keeping the
+//!    closer pair (GraspIt!'s `CONTACT_DUPLICATE_THRESHOLD`): points are taken closest
+//!    first and one is dropped if a kept one lies within the radius on both bodies.
+//!    GraspIt!'s optional reduction of coplanar groups to their outline is not done. Each
+//!    contact gets the static friction coefficient of (link material, object material)
+//!    from the [`FrictionTable`].
 //!
-//! Everything is deterministic (single-threaded, no hashing-order dependence): the same
-//! inputs give bit-identical outcomes.
+//! Everything is deterministic (single-threaded, no hashing-order dependence, fresh
+//! parry workspaces): the same inputs give bit-identical outcomes.
+//!
+//! Performance (release, one core, 5040-triangle sphere, 2000 unbiased pregrasps, test
+//! `grasp_timing_on_a_5k_triangle_sphere`): about 1.8 ms per grasp with the Barrett hand
+//! and 0.12 ms with the parallel jaw. Most of the Barrett time is the closing phase's
+//! exact distances near contact, where a flat link face almost tangent to a finely
+//! tessellated surface leaves tens of candidate triangles per query.
 
 pub mod friction;
 mod parry;
@@ -190,6 +203,12 @@ impl GraspConfig {
             "must be a positive finite length (m)",
         )?;
         check(
+            "max_backoff / backoff_step",
+            b / s,
+            b / s <= 1e5,
+            "at most 100000 back-off steps",
+        )?;
+        check(
             "max_evaluations",
             self.max_evaluations as f64,
             self.max_evaluations > 0,
@@ -330,12 +349,7 @@ impl GraspSim {
         config.validate()?;
         let mut shapes = Vec::with_capacity(hand.links().len());
         for link in hand.links() {
-            if !config
-                .friction
-                .materials()
-                .iter()
-                .any(|m| *m == link.material)
-            {
+            if !config.friction.materials().contains(&link.material) {
                 return Err(GraspError::UnknownMaterial {
                     name: link.material.clone(),
                 });

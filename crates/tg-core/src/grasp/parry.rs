@@ -5,13 +5,13 @@
 //! the rest of tg-core is nalgebra. Every query here works in the object frame (the
 //! object's pose is the identity) and returns nalgebra types.
 
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::partitioning::BvhNode;
 use parry3d_f64::query::{
-    self, ClosestPoints, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, QueryDispatcher,
-    ShapeCastOptions,
+    self, ClosestPoints, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher,
+    QueryDispatcher, ShapeCastOptions,
 };
 use parry3d_f64::shape::{
     Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape,
@@ -36,8 +36,8 @@ pub(super) fn to_pose(iso: &Isometry3<f64>) -> Pose {
 pub(super) fn to_iso(pose: &Pose) -> Isometry3<f64> {
     let r = pose.rotation;
     Isometry3::from_parts(
-        Translation3::new(pose.translation.x, pose.translation.y, pose.translation.z),
-        UnitQuaternion::new_unchecked(Quaternion::new(r.w, r.x, r.y, r.z)),
+        nalgebra::Translation3::new(pose.translation.x, pose.translation.y, pose.translation.z),
+        nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
     )
 }
 
@@ -579,7 +579,11 @@ pub(super) fn distance_to_object(
             }
             let t = mesh.triangle(id);
             // relaxed(gap) >= best holds from this gap on.
-            let enough = if 0.5 * best > EXACT_BELOW { 0.5 * best } else { best };
+            let enough = if 0.5 * best > EXACT_BELOW {
+                0.5 * best
+            } else {
+                best
+            };
             if relaxed(extents.gap_to_triangle(&t, support, &pose, enough)) >= best {
                 return None;
             }
@@ -625,7 +629,10 @@ pub(super) fn distance_between(
     b: &LinkShape,
 ) -> Result<f64, GraspError> {
     let (pa, pb) = (to_pose(&(la * a.local)), to_pose(&(lb * b.local)));
-    match (a.dyn_shape().as_support_map(), b.dyn_shape().as_support_map()) {
+    match (
+        a.dyn_shape().as_support_map(),
+        b.dyn_shape().as_support_map(),
+    ) {
         (Some(sa), Some(sb)) => Ok(query::details::distance_support_map_support_map(
             &pa.inv_mul(&pb),
             sa,
@@ -753,7 +760,7 @@ pub(super) fn manifold_contacts(
             continue;
         };
         for p in &manifold.points {
-            if !(p.dist < prediction) {
+            if p.dist.is_nan() || p.dist >= prediction {
                 continue;
             }
             out.push(RawContact {

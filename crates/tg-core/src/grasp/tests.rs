@@ -162,7 +162,7 @@ fn joint(sim: &GraspSim, name: &str) -> usize {
     sim.hand().joint_index(name).unwrap()
 }
 
-fn on_link<'a>(out: &'a GraspOutcome, l: usize) -> Vec<&'a Contact> {
+fn on_link(out: &GraspOutcome, l: usize) -> Vec<&Contact> {
     out.contacts.iter().filter(|c| c.link == l).collect()
 }
 
@@ -655,12 +655,12 @@ fn barrett_breakaway_proximal_contact_lets_the_distal_wrap() {
     let coupling = sim.hand().joints()[dist].coupling.unwrap();
     // The proximal joint stopped early; the distal followed the DoF on to a later contact.
     assert!(
-        on_link(&out, link(&sim, "f3_proximal")).len() >= 1,
+        !on_link(&out, link(&sim, "f3_proximal")).is_empty(),
         "{:?}",
         out.contacts
     );
     assert!(
-        on_link(&out, link(&sim, "f3_distal")).len() >= 1,
+        !on_link(&out, link(&sim, "f3_distal")).is_empty(),
         "{:?}",
         out.joints
     );
@@ -974,6 +974,31 @@ fn the_same_inputs_give_bit_identical_outcomes() {
     assert_eq!(bits(&a), bits(&b));
 }
 
+#[test]
+fn pregrasp_spread_maps_onto_the_posture_dofs_and_types_are_thread_safe() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<GraspSim>();
+    send_sync::<GraspObject>();
+    send_sync::<GraspOutcome>();
+    // A pregrasp far from the object misses, leaving the hand as placed: open, spread mapped.
+    let mesh = cuboid(mm([-20.0, -20.0, 50.0]), mm([20.0, 20.0, 90.0]));
+    let object = GraspObject::new(&mesh).unwrap();
+    let sim = barrett();
+    let pregrasp = Pregrasp {
+        pose: Pose {
+            position: Point3::new(1.0, 0.0, 0.0),
+            orientation: UnitQuaternion::identity(),
+        },
+        spread: 1.0 / 3.0,
+        target: Point3::origin(),
+    };
+    let out = sim.simulate(&object, &pregrasp).unwrap();
+    assert_eq!(out.status, GraspStatus::Missed);
+    assert!((out.dofs[0] - PI / 3.0).abs() < 1e-12);
+    assert_eq!(&out.dofs[1..], &[0.0; 3]);
+    assert_eq!(GraspStatus::StartInCollision.as_str(), "start_in_collision");
+}
+
 // ------------------------------------------------------------------ bad inputs
 
 #[test]
@@ -1189,17 +1214,3 @@ fn grasp_timing_on_a_5k_triangle_sphere() {
         );
     }
 }
-#[test]
-#[ignore]
-fn debug_perf() {
-    let mesh = uv_sphere([0.0, 0.0, 0.0], 0.05, 72, 36);
-    let mapper = PregraspMapper::new(&mesh, Point3::origin(), 0.05).unwrap();
-    let object = GraspObject::new(&mesh).unwrap();
-    let sim = barrett();
-    let mut stream = crate::stream::Stream::new(3, 0, 0);
-    for _ in 0..300 {
-        let p = mapper.unbiased(&std::array::from_fn(|_| stream.next_f64()));
-        let _ = sim.simulate(&object, &p).unwrap();
-    }
-}
-
