@@ -1,0 +1,776 @@
+//! The one place that talks to parry: nalgebra <-> glam conversions, the object's
+//! parry `TriMesh`, the link shapes, and the few queries the policy needs.
+//!
+//! parry 0.31 is glam-based (`Pose` = rotation + translation, `Vector` = `DVec3`);
+//! the rest of tg-core is nalgebra. Every query here works in the object frame (the
+//! object's pose is the identity) and returns nalgebra types.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d_f64::bounding_volume::BoundingVolume;
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::partitioning::BvhNode;
+use parry3d_f64::query::{
+    self, ClosestPoints, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher,
+    QueryDispatcher, ShapeCastOptions,
+};
+use parry3d_f64::shape::{
+    Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape,
+    SupportMap, TriMesh, TriMeshFlags, Triangle,
+};
+
+use super::GraspError;
+use crate::hand::{Geometry, Shape};
+use crate::mesh;
+
+/// An nalgebra isometry as a parry pose.
+pub(super) fn to_pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.quaternion();
+    Pose::from_parts(
+        to_vec(&iso.translation.vector),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+/// A parry pose as an nalgebra isometry.
+#[cfg(test)]
+pub(super) fn to_iso(pose: &Pose) -> Isometry3<f64> {
+    let r = pose.rotation;
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(pose.translation.x, pose.translation.y, pose.translation.z),
+        nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+/// An nalgebra vector as a glam vector.
+pub(super) fn to_vec(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+/// A glam vector as an nalgebra point.
+fn to_point(v: Vector) -> Point3<f64> {
+    Point3::new(v.x, v.y, v.z)
+}
+
+/// A glam vector as an nalgebra vector.
+fn to_vector(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// The object as parry sees it, built once per object.
+pub(super) struct ObjectShape {
+    mesh: TriMesh,
+    /// Parry triangle index -> index in the caller's mesh (degenerate triangles are dropped).
+    triangle_of: Vec<usize>,
+    /// Every edge is shared by exactly two triangles, so "inside" is meaningful.
+    closed: bool,
+}
+
+impl ObjectShape {
+    /// Validates `tri` and builds the parry mesh: degenerate triangles dropped (and
+    /// remembered, so reported triangle indices are the caller's), wound outward, with
+    /// pseudo-normals (`ORIENTED`) for inside tests and duplicate vertices merged.
+    pub(super) fn new(tri: &mesh::TriMesh) -> Result<Self, GraspError> {
+        if let Some(i) = tri
+            .vertices
+            .iter()
+            .position(|v| !v.iter().all(|c| c.is_finite()))
+        {
+            return Err(GraspError::BadMesh(format!("vertex {i} is not finite")));
+        }
+        let n = tri.vertices.len();
+        let mut kept: Vec<[u32; 3]> = Vec::with_capacity(tri.triangles.len());
+        let mut triangle_of = Vec::with_capacity(tri.triangles.len());
+        for (t, idx) in tri.triangles.iter().enumerate() {
+            let corner = |k: usize| tri.vertices.get(idx[k] as usize);
+            let (Some(a), Some(b), Some(c)) = (corner(0), corner(1), corner(2)) else {
+                return Err(GraspError::BadMesh(format!(
+                    "triangle {t} has a vertex index out of range (mesh has {n} vertices)"
+                )));
+            };
+            // parry drops (or mis-handles) triangles with repeated corners; dropping them
+            // here keeps its triangle indices aligned with `triangle_of`.
+            let area2 = (b - a).cross(&(c - a)).norm();
+            if a == b || b == c || a == c || !(area2 > 0.0 && area2.is_finite()) {
+                continue;
+            }
+            kept.push(*idx);
+            triangle_of.push(t);
+        }
+        if kept.is_empty() {
+            return Err(GraspError::BadMesh(
+                "the mesh has no triangle with a positive area".into(),
+            ));
+        }
+        let closed = is_closed(&tri.vertices, &kept);
+        if closed && signed_volume(&tri.vertices, &kept) < 0.0 {
+            // Inside tests need outward winding; the indices (not the triangles) flip.
+            for t in &mut kept {
+                t.swap(1, 2);
+            }
+        }
+        let vertices: Vec<Vector> = tri.vertices.iter().map(|p| to_vec(&p.coords)).collect();
+        let count = kept.len();
+        let flags = TriMeshFlags::ORIENTED
+            | TriMeshFlags::MERGE_DUPLICATE_VERTICES
+            | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
+        let mesh = TriMesh::with_flags(vertices, kept, flags)
+            .map_err(|e| GraspError::BadMesh(format!("parry rejected the mesh: {e}")))?;
+        if mesh.num_triangles() != count {
+            return Err(GraspError::BadMesh(format!(
+                "parry kept {} of {count} triangles",
+                mesh.num_triangles()
+            )));
+        }
+        Ok(Self {
+            mesh,
+            triangle_of,
+            closed,
+        })
+    }
+
+    /// The caller's index of parry triangle `t`.
+    fn triangle(&self, t: u32) -> usize {
+        self.triangle_of
+            .get(t as usize)
+            .copied()
+            .unwrap_or(usize::MAX)
+    }
+
+    /// The largest `dir . x` over the object's bounding box (`dir` in the object frame).
+    pub(super) fn support(&self, dir: &Vector3<f64>) -> f64 {
+        let aabb = self.mesh.local_aabb();
+        let pick = |lo: f64, hi: f64, d: f64| if d >= 0.0 { hi * d } else { lo * d };
+        pick(aabb.mins.x, aabb.maxs.x, dir.x)
+            + pick(aabb.mins.y, aabb.maxs.y, dir.y)
+            + pick(aabb.mins.z, aabb.maxs.z, dir.z)
+    }
+
+    /// Whether every edge of the mesh is shared by exactly two triangles.
+    pub(super) fn is_closed(&self) -> bool {
+        self.closed
+    }
+}
+
+/// Whether every undirected edge (on welded positions) belongs to exactly two triangles.
+fn is_closed(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> bool {
+    // Weld by exact position so split vertices of one surface count as one.
+    let mut order: Vec<u32> = (0..vertices.len() as u32).collect();
+    let key = |i: u32| {
+        vertices
+            .get(i as usize)
+            .map_or([0u64; 3], |p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+    };
+    order.sort_by_key(|&i| (key(i), i));
+    let mut weld = vec![0u32; vertices.len()];
+    let mut rep = 0u32;
+    for (k, &i) in order.iter().enumerate() {
+        if k == 0 || key(i) != key(order[k - 1]) {
+            rep = i;
+        }
+        if let Some(w) = weld.get_mut(i as usize) {
+            *w = rep;
+        }
+    }
+    let w = |i: u32| weld.get(i as usize).copied().unwrap_or(i);
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 3);
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (w(t[k]), w(t[(k + 1) % 3]));
+            edges.push((a.min(b), a.max(b)));
+        }
+    }
+    edges.sort_unstable();
+    let mut k = 0;
+    while k < edges.len() {
+        let mut m = k + 1;
+        while m < edges.len() && edges[m] == edges[k] {
+            m += 1;
+        }
+        if m - k != 2 {
+            return false;
+        }
+        k = m;
+    }
+    true
+}
+
+/// The signed volume enclosed by the triangles (positive when wound outward).
+fn signed_volume(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> f64 {
+    let at = |i: u32| {
+        vertices
+            .get(i as usize)
+            .map_or_else(Vector3::zeros, |p| p.coords)
+    };
+    triangles
+        .iter()
+        .map(|t| at(t[0]).dot(&at(t[1]).cross(&at(t[2]))) / 6.0)
+        .sum()
+}
+
+/// One convex collision shape of a link, converted for parry.
+pub(super) struct LinkShape {
+    /// The parry shape frame in the link frame.
+    pub local: Isometry3<f64>,
+    shape: SharedShape,
+    /// Bounding-sphere centre in the link frame.
+    pub centre: Point3<f64>,
+    /// Bounding-sphere radius.
+    pub radius: f64,
+}
+
+impl LinkShape {
+    /// Converts a hand shape; `key` names it in errors.
+    pub(super) fn new(shape: &Shape, key: &str) -> Result<Self, GraspError> {
+        let (extra, parry): (Isometry3<f64>, SharedShape) = match &shape.geometry {
+            Geometry::Box { half_extents } => (
+                Isometry3::identity(),
+                SharedShape::new(Cuboid::new(to_vec(half_extents))),
+            ),
+            Geometry::Sphere { radius } => {
+                (Isometry3::identity(), SharedShape::new(Ball::new(*radius)))
+            }
+            Geometry::Cylinder {
+                radius,
+                half_length,
+            } => (
+                // parry's cylinder runs along its y axis, ours along z: turn y onto z.
+                Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
+                SharedShape::new(Cylinder::new(*half_length, *radius)),
+            ),
+            Geometry::Capsule { a, b, radius } => (
+                Isometry3::identity(),
+                SharedShape::new(Capsule::new(to_vec(&a.coords), to_vec(&b.coords), *radius)),
+            ),
+            Geometry::ConvexHull { points } => {
+                let pts: Vec<Vector> = points.iter().map(|p| to_vec(&p.coords)).collect();
+                let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| {
+                    GraspError::BadHand(format!("{key}: parry cannot build its convex hull"))
+                })?;
+                (Isometry3::identity(), SharedShape::new(hull))
+            }
+        };
+        let local = shape.pose * extra;
+        let sphere = parry.compute_local_bounding_sphere();
+        Ok(Self {
+            local,
+            centre: local * to_point(sphere.center),
+            radius: sphere.radius,
+            shape: parry,
+        })
+    }
+
+    fn dyn_shape(&self) -> &dyn ParryShape {
+        &*self.shape
+    }
+}
+
+/// A parry query failed (an unsupported shape pair; not expected for our shapes).
+fn unsupported(what: &str) -> GraspError {
+    GraspError::Query(what.to_string())
+}
+
+/// Whether the shape at `link` (link frame in the object frame) overlaps the object:
+/// it meets a triangle, or (closed meshes only) lies inside the solid.
+pub(super) fn overlaps(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+) -> Result<bool, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let hit = query::intersection_test(&pose, s.dyn_shape(), &Pose::IDENTITY, &object.mesh)
+        .map_err(|_| unsupported("intersection test"))?;
+    if hit.intersecting {
+        return Ok(true);
+    }
+    if object.closed {
+        // A shape that meets no triangle is either wholly inside or wholly outside.
+        use parry3d_f64::query::PointQuery;
+        let centre = link * s.centre;
+        return Ok(object
+            .mesh
+            .contains_point(&Pose::IDENTITY, to_vec(&centre.coords)));
+    }
+    Ok(false)
+}
+
+/// The travel along the unit `dir` (object frame) after which the shape comes within
+/// `gap` of the object, if that happens within `max_travel`: parry's exact linear shape
+/// cast against each candidate triangle, the candidates found best first in the mesh's
+/// tree with separating-axis (slab) bounds on the time of impact.
+pub(super) fn cast_linear(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    dir: &Vector3<f64>,
+    object: &ObjectShape,
+    max_travel: f64,
+    gap: f64,
+) -> Result<Option<f64>, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let shape = s.dyn_shape();
+    let vel = to_vec(dir);
+    let Some(support) = shape.as_support_map() else {
+        let options = ShapeCastOptions {
+            max_time_of_impact: max_travel,
+            target_distance: gap,
+            stop_at_penetration: true,
+            compute_impact_geometry_on_penetration: false,
+        };
+        let hit = query::cast_shapes(
+            &pose,
+            vel,
+            shape,
+            &Pose::IDENTITY,
+            Vector::ZERO,
+            &object.mesh,
+            options,
+        )
+        .map_err(|_| unsupported("shape cast"))?;
+        return Ok(hit
+            .map(|h| h.time_of_impact)
+            .filter(|t| t.is_finite() && *t <= max_travel));
+    };
+    let extents = Extents::new(&pose, support, None);
+    let mesh = &object.mesh;
+    let n = mesh.num_triangles() as u32;
+    let best = mesh.bvh().find_best(
+        max_travel,
+        |node: &BvhNode, _| extents.entry_time_box(node.mins(), node.maxs(), vel, gap),
+        |id, best| {
+            if id >= n {
+                return None;
+            }
+            let t = mesh.triangle(id);
+            if extents.entry_time_triangle(&t, support, &pose, vel, gap) >= best {
+                return None;
+            }
+            let options = ShapeCastOptions {
+                max_time_of_impact: best,
+                target_distance: gap,
+                stop_at_penetration: true,
+                compute_impact_geometry_on_penetration: false,
+            };
+            // The triangle is static in the object frame; the shape moves at `vel`.
+            DefaultQueryDispatcher
+                .cast_shapes(&pose, vel, &t, shape, options)
+                .ok()
+                .flatten()
+                .map(|h| h.time_of_impact)
+                .filter(|toi| toi.is_finite())
+        },
+    );
+    Ok(best.map(|(_, t)| t).filter(|t| *t <= max_travel))
+}
+
+/// The time window `(enter, leave)` in which an interval `[lo, hi]` moving at `v` per
+/// unit time overlaps the static `[b_lo, b_hi]`.
+fn slab_window(lo: f64, hi: f64, v: f64, b_lo: f64, b_hi: f64) -> (f64, f64) {
+    if v > 0.0 {
+        ((b_lo - hi) / v, (b_hi - lo) / v)
+    } else if v < 0.0 {
+        ((b_hi - lo) / v, (b_lo - hi) / v)
+    } else if lo <= b_hi && hi >= b_lo {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        (f64::INFINITY, f64::NEG_INFINITY)
+    }
+}
+
+/// Combines slab windows into the earliest possible time of contact (`f64::MAX`: never).
+fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+    for (a, b) in windows {
+        enter = enter.max(a);
+        leave = leave.min(b);
+    }
+    if enter <= leave && !enter.is_nan() {
+        enter
+    } else {
+        f64::MAX
+    }
+}
+
+/// Separating-axis bounds of one convex shape: its extent along the world axes and its
+/// own frame's axes. The gap between two sets' extents along any unit axis is a lower
+/// bound on their distance, and the shape's own axes make it tight for its faces, where
+/// the axis-aligned box of a rotated link is loose.
+struct Extents {
+    axes: [Vector; 7],
+    lo: [f64; 7],
+    hi: [f64; 7],
+    /// How many of the axes are used (6, or 7 with a hint).
+    count: usize,
+}
+
+impl Extents {
+    /// The extents along the world and shape axes, and along `hint` (a unit vector, e.g.
+    /// the last separating direction of this pair, which makes the bound nearly exact
+    /// for a convex neighbourhood of the object) if given.
+    fn new(pose: &Pose, shape: &dyn SupportMap, hint: Option<Vector>) -> Self {
+        let r = pose.rotation;
+        let mut axes = [
+            Vector::X,
+            Vector::Y,
+            Vector::Z,
+            r * Vector::X,
+            r * Vector::Y,
+            r * Vector::Z,
+            Vector::Z,
+        ];
+        let mut count = 6;
+        if let Some(h) = hint.and_then(|h| h.try_normalize()) {
+            axes[6] = h;
+            count = 7;
+        }
+        let mut lo = [0.0; 7];
+        let mut hi = [0.0; 7];
+        for k in 0..count {
+            let u = axes[k];
+            hi[k] = shape.support_point(pose, u).dot(u);
+            lo[k] = shape.support_point(pose, -u).dot(u);
+        }
+        Self {
+            axes,
+            lo,
+            hi,
+            count,
+        }
+    }
+
+    /// A lower bound on the distance to the axis-aligned box `mins..maxs` (0 if none found).
+    fn gap_to_box(&self, mins: Vector, maxs: Vector) -> f64 {
+        let c = (mins + maxs) * 0.5;
+        let h = (maxs - mins) * 0.5;
+        let mut gap = 0.0f64;
+        for k in 0..self.count {
+            let u = self.axes[k];
+            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
+            let mid = c.dot(u);
+            gap = gap
+                .max(self.lo[k] - (mid + reach))
+                .max((mid - reach) - self.hi[k]);
+        }
+        gap
+    }
+
+    /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the box.
+    fn entry_time_box(&self, mins: Vector, maxs: Vector, vel: Vector, gap: f64) -> f64 {
+        let c = (mins + maxs) * 0.5;
+        let h = (maxs - mins) * 0.5;
+        entry_time((0..self.count).map(|k| {
+            let u = self.axes[k];
+            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
+            let mid = c.dot(u);
+            slab_window(
+                self.lo[k] - gap,
+                self.hi[k] + gap,
+                vel.dot(u),
+                mid - reach,
+                mid + reach,
+            )
+        }))
+    }
+
+    /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the
+    /// triangle; its normal is one more axis.
+    fn entry_time_triangle(
+        &self,
+        t: &Triangle,
+        support: &dyn SupportMap,
+        pose: &Pose,
+        vel: Vector,
+        gap: f64,
+    ) -> f64 {
+        let project = |u: Vector| {
+            let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
+            (pa.min(pb).min(pc), pa.max(pb).max(pc))
+        };
+        let normal = (t.b - t.a).cross(t.c - t.a).try_normalize().map(|n| {
+            let lo = support.support_point(pose, -n).dot(n);
+            let hi = support.support_point(pose, n).dot(n);
+            let plane = t.a.dot(n);
+            slab_window(lo - gap, hi + gap, vel.dot(n), plane, plane)
+        });
+        entry_time(
+            (0..self.count)
+                .map(|k| {
+                    let u = self.axes[k];
+                    let (b_lo, b_hi) = project(u);
+                    slab_window(self.lo[k] - gap, self.hi[k] + gap, vel.dot(u), b_lo, b_hi)
+                })
+                .chain(normal),
+        )
+    }
+
+    /// A lower bound on the distance from the shape (`support` at `pose`) to the
+    /// triangle (0 if none found); the triangle's normal is one more axis.
+    /// It stops as soon as the bound reaches `enough` (the caller prunes from there on).
+    fn gap_to_triangle(
+        &self,
+        t: &Triangle,
+        support: &dyn SupportMap,
+        pose: &Pose,
+        enough: f64,
+    ) -> f64 {
+        let mut gap = 0.0f64;
+        for k in 0..self.count {
+            let u = self.axes[k];
+            let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
+            gap = gap
+                .max(self.lo[k] - pa.max(pb).max(pc))
+                .max(pa.min(pb).min(pc) - self.hi[k]);
+        }
+        if gap >= enough {
+            return gap;
+        }
+        // The normal axis costs two support queries, so it comes last.
+        if let Some(n) = (t.b - t.a).cross(t.c - t.a).try_normalize() {
+            let plane = t.a.dot(n);
+            gap = gap.max(support.support_point(pose, -n).dot(n) - plane);
+            if gap >= enough {
+                return gap;
+            }
+            gap = gap.max(plane - support.support_point(pose, n).dot(n));
+        }
+        gap
+    }
+}
+
+/// Below this distance (m) [`distance_to_object`] is exact.
+const EXACT_BELOW: f64 = 2e-3;
+
+/// The closest points of a link shape and the object: (on the object, on the link).
+pub(super) type Closest = (Point3<f64>, Point3<f64>);
+
+/// A lower bound on the distance between a link shape and the object (0 when they touch
+/// or overlap), capped at `cap`, with the closest points when they were found. Below
+/// [`EXACT_BELOW`] it is the exact distance; above, it is within a factor of 2 of it,
+/// which is all conservative advancement needs far from contact and lets the search
+/// prune most of the mesh.
+///
+/// The mesh's bounding-volume tree is searched best first; a subtree is pruned when a
+/// separating-axis bound shows it cannot beat the best distance so far (the bound is
+/// doubled above [`EXACT_BELOW`]: a pruned subtree is then at least half the result).
+/// `hint` (object frame) is one more axis for the bounds: the pair's last separating
+/// direction keeps the search to a few triangles when a face lies almost tangent.
+pub(super) fn distance_to_object(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+    cap: f64,
+    hint: Option<&Vector3<f64>>,
+) -> Result<(f64, Option<Closest>), GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let shape = s.dyn_shape();
+    let Some(support) = shape.as_support_map() else {
+        let d = query::distance(&pose, shape, &Pose::IDENTITY, &object.mesh)
+            .map_err(|_| unsupported("distance"))?;
+        return Ok((d.distance.min(cap), None));
+    };
+    let extents = Extents::new(&pose, support, hint.map(to_vec));
+    let mesh = &object.mesh;
+    let n = mesh.num_triangles() as u32;
+    let closest = std::cell::Cell::new(None);
+    let best = mesh.bvh().find_best(
+        cap,
+        |node: &BvhNode, _| relaxed(extents.gap_to_box(node.mins(), node.maxs())),
+        |id, best| {
+            if id >= n {
+                return None;
+            }
+            let t = mesh.triangle(id);
+            // relaxed(gap) >= best holds from this gap on.
+            let enough = if 0.5 * best > EXACT_BELOW {
+                0.5 * best
+            } else {
+                best
+            };
+            if relaxed(extents.gap_to_triangle(&t, support, &pose, enough)) >= best {
+                return None;
+            }
+            // GJK, not the dispatcher: its triangle-cuboid and cuboid-cuboid answers are
+            // separating-axis estimates whose points need not be the closest ones.
+            match query::details::closest_points_support_map_support_map(&pose, &t, support, best) {
+                ClosestPoints::WithinMargin(p_obj, p_link) => {
+                    let p_link = pose * p_link;
+                    let d = (p_link - p_obj).length();
+                    (d < best).then(|| {
+                        closest.set(Some((to_point(p_obj), to_point(p_link))));
+                        d
+                    })
+                }
+                ClosestPoints::Intersecting => {
+                    closest.set(None);
+                    Some(0.0)
+                }
+                _ => None,
+            }
+        },
+    );
+    // Every pruned subtree had a relaxed bound at least the final best (or the cap).
+    let found = best.map_or(cap, |(_, d)| d.min(cap));
+    let witness = best.and(closest.get());
+    Ok(if found <= EXACT_BELOW {
+        (found, witness)
+    } else {
+        ((0.5 * found).max(EXACT_BELOW), witness)
+    })
+}
+
+/// A pruning bound relaxed by a factor of 2 above [`EXACT_BELOW`].
+fn relaxed(gap: f64) -> f64 {
+    if gap > EXACT_BELOW { 2.0 * gap } else { gap }
+}
+
+/// The distance between two link shapes (0 when they touch or overlap), by GJK.
+pub(super) fn distance_between(
+    la: &Isometry3<f64>,
+    a: &LinkShape,
+    lb: &Isometry3<f64>,
+    b: &LinkShape,
+) -> Result<f64, GraspError> {
+    let (pa, pb) = (to_pose(&(la * a.local)), to_pose(&(lb * b.local)));
+    match (
+        a.dyn_shape().as_support_map(),
+        b.dyn_shape().as_support_map(),
+    ) {
+        (Some(sa), Some(sb)) => Ok(query::details::distance_support_map_support_map(
+            &pa.inv_mul(&pb),
+            sa,
+            sb,
+        )),
+        _ => query::distance(&pa, a.dyn_shape(), &pb, b.dyn_shape())
+            .map(|d| d.distance)
+            .map_err(|_| unsupported("distance")),
+    }
+}
+
+/// Closest points of a near pair: (point on the first, point on the second, unit normal
+/// from the first towards the second, signed distance), all in the object frame.
+pub(super) type Witness = (Point3<f64>, Point3<f64>, Vector3<f64>, f64);
+
+/// The witness of a link shape near the object, within `prediction`.
+pub(super) fn witness_object(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+    prediction: f64,
+) -> Result<Option<Witness>, GraspError> {
+    let pose = to_pose(&(link * s.local));
+    let c = query::contact(
+        &pose,
+        s.dyn_shape(),
+        &Pose::IDENTITY,
+        &object.mesh,
+        prediction,
+    )
+    .map_err(|_| unsupported("contact"))?;
+    Ok(c.map(|c| {
+        (
+            to_point(c.point1),
+            to_point(c.point2),
+            to_vector(c.normal1),
+            c.dist,
+        )
+    }))
+}
+
+/// The witness of two link shapes within `prediction`.
+pub(super) fn witness_between(
+    la: &Isometry3<f64>,
+    a: &LinkShape,
+    lb: &Isometry3<f64>,
+    b: &LinkShape,
+    prediction: f64,
+) -> Result<Option<Witness>, GraspError> {
+    let c = query::contact(
+        &to_pose(&(la * a.local)),
+        a.dyn_shape(),
+        &to_pose(&(lb * b.local)),
+        b.dyn_shape(),
+        prediction,
+    )
+    .map_err(|_| unsupported("contact"))?;
+    Ok(c.map(|c| {
+        (
+            to_point(c.point1),
+            to_point(c.point2),
+            to_vector(c.normal1),
+            c.dist,
+        )
+    }))
+}
+
+/// One raw contact point of a link shape with the object, object frame.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RawContact {
+    /// On the object's surface.
+    pub object_point: Point3<f64>,
+    /// On the link's surface.
+    pub hand_point: Point3<f64>,
+    /// Unit, from the link into the object.
+    pub normal: Vector3<f64>,
+    /// The caller's triangle index.
+    pub triangle: usize,
+    /// Signed separation (negative: penetration).
+    pub separation: f64,
+}
+
+/// Every contact-manifold point of a link shape with the object closer than `prediction`:
+/// a face lying on the object gives its clipped patch, not one point.
+pub(super) fn manifold_contacts(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    object: &ObjectShape,
+    prediction: f64,
+    out: &mut Vec<RawContact>,
+) -> Result<(), GraspError> {
+    let shape_pose = link * s.local;
+    let pose = to_pose(&shape_pose);
+    let shape = s.dyn_shape();
+    let Some(support) = shape.as_support_map() else {
+        return Err(unsupported("contact manifolds of a non-convex link shape"));
+    };
+    let extents = Extents::new(&pose, support, None);
+    let mesh = &object.mesh;
+    let aabb = shape.compute_aabb(&pose).loosened(prediction);
+    let pos12 = pose.inverse();
+    for id in mesh.bvh().intersect_aabb(&aabb) {
+        if id >= mesh.num_triangles() as u32 {
+            continue;
+        }
+        let t = mesh.triangle(id);
+        if extents.gap_to_triangle(&t, support, &pose, prediction) >= prediction {
+            continue;
+        }
+        // A fresh manifold each time: reusing one would make results history-dependent.
+        let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
+        DefaultQueryDispatcher
+            .contact_manifold_convex_convex(
+                &pos12,
+                shape,
+                &t,
+                None,
+                None,
+                prediction,
+                &mut manifold,
+            )
+            .map_err(|_| unsupported("contact manifolds"))?;
+        let normal = shape_pose.rotation * to_vector(manifold.local_n1);
+        let Some(normal) = normal.try_normalize(1e-12) else {
+            continue;
+        };
+        for p in &manifold.points {
+            if p.dist.is_nan() || p.dist >= prediction {
+                continue;
+            }
+            out.push(RawContact {
+                object_point: to_point(p.local_p2),
+                hand_point: shape_pose * to_point(p.local_p1),
+                normal,
+                triangle: object.triangle(id),
+                separation: p.dist,
+            });
+        }
+    }
+    Ok(())
+}
