@@ -22,6 +22,8 @@ pub enum Command {
     Objects(ObjectsArgs),
     /// Load a hand and print every link's pose in the palm frame for a DoF vector.
     Hand(HandArgs),
+    /// Map a point of [0,1]^6 to a pregrasp, run the grasp policy, print the contacts.
+    Grasp(GraspArgs),
 }
 
 /// How to scale a mesh from file units to metres.
@@ -78,6 +80,35 @@ pub struct HandArgs {
     /// DoF values, comma separated, in the hand's units (rad or m); default: open.
     #[arg(long, allow_hyphen_values = true)]
     pub dofs: Option<String>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen grasp`.
+#[derive(Debug, Args)]
+pub struct GraspArgs {
+    /// A mesh file, or `builtin:NAME` for a built-in object.
+    #[arg(long)]
+    pub object: String,
+    /// Scaling of a mesh file to metres.
+    #[command(flatten)]
+    pub scale: ScaleArgs,
+    /// Density of the object (kg/m^3).
+    #[arg(long, default_value_t = tg_core::mass::DEFAULT_DENSITY_KG_M3)]
+    pub density: f64,
+    /// `barrett`, `parallel-jaw`, a TOML hand description or a URDF file.
+    #[arg(long, default_value = "barrett")]
+    pub hand: String,
+    /// TOML sidecar of a URDF hand.
+    #[arg(long)]
+    pub sidecar: Option<PathBuf>,
+    /// The pregrasp parameterisation: `unbiased` or `minimal` (thesis 5.3.1.2).
+    #[arg(long, default_value = "unbiased")]
+    pub param: String,
+    /// Six numbers in [0,1]: unbiased (dof, s0, s1, q0, q1, q2), minimal (ox, oy, roll, pitch, yaw, dof).
+    #[arg(long)]
+    pub x: String,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,

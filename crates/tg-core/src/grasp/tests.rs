@@ -1182,35 +1182,3 @@ proptest! {
 }
 
 // ------------------------------------------------------------------ performance note
-
-/// Release measurement, not a test: `cargo test -p tg-core --release grasp_timing -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn grasp_timing_on_a_5k_triangle_sphere() {
-    let mesh = uv_sphere([0.0, 0.0, 0.0], 0.05, 72, 36);
-    eprintln!("triangles: {}", mesh.triangles.len());
-    let max_radius = 0.05;
-    let mapper = PregraspMapper::new(&mesh, Point3::origin(), max_radius).unwrap();
-    let object = GraspObject::new(&mesh).unwrap();
-    for (name, sim) in [("barrett", barrett()), ("parallel_jaw", jaw())] {
-        let mut stream = crate::stream::Stream::new(3, 0, 0);
-        let n = 2000;
-        let pregrasps: Vec<Pregrasp> = (0..n)
-            .map(|_| mapper.unbiased(&std::array::from_fn(|_| stream.next_f64())))
-            .collect();
-        let t = std::time::Instant::now();
-        let mut ok = 0;
-        let mut contacts = 0;
-        for p in &pregrasps {
-            let out = sim.simulate(&object, p).unwrap();
-            ok += usize::from(out.status == GraspStatus::Ok);
-            contacts += out.contacts.len();
-        }
-        let per = t.elapsed().as_secs_f64() / f64::from(n);
-        eprintln!(
-            "{name}: {:.1} us per grasp, {ok}/{n} ok, {:.1} contacts per grasp",
-            per * 1e6,
-            contacts as f64 / f64::from(n)
-        );
-    }
-}

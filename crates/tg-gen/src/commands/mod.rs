@@ -1,5 +1,6 @@
 //! The subcommands' implementations.
 
+mod grasp;
 mod hand;
 mod mesh;
 mod objects;
@@ -12,5 +13,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mesh(args) => mesh::run(&args),
         Command::Objects(args) => objects::run(&args),
         Command::Hand(args) => hand::run(&args),
+        Command::Grasp(args) => grasp::run(&args),
     }
 }
