@@ -1010,3 +1010,317 @@ mod scipy_check {
         assert!(lp_solved > 0 && lp_infeasible > 0);
     }
 }
+
+/// Relative size below which a lever arm or a torque counts as zero in [`momentum_discharge`].
+const DISCHARGE_ZERO_TOL: f64 = 1e-12;
+
+/// Rotational inertia I (kg m^2) of the object about the wrist axis (thesis 4.3.1, 5.3.3.1).
+///
+/// The wrist axis is the line through `axis_point` (the palm origin) along `axis_dir`
+/// (the approach direction z_g; any non-zero length). By the parallel-axis theorem,
+/// `I = d^T I_com d + m |r_perp|^2` with `d` the unit axis, `I_com` the inertia tensor
+/// about the centre of mass `com` (object frame), `m` the mass and `r_perp` the part of
+/// `com - axis_point` perpendicular to the axis. The thesis assumed unit density; we
+/// take the configured density, through `inertia_com` and `mass_kg` as
+/// [`crate::mass::MassProperties`] gives them (its `inertia_kg_m2`, `mass_kg`,
+/// `center_of_mass`). The hand's own inertia is not included (thesis 4.3.1).
+///
+/// NaN where an input is not finite, the mass is negative or `axis_dir` has zero length.
+pub fn rotational_inertia(
+    inertia_com: &nalgebra::Matrix3<f64>,
+    mass_kg: f64,
+    com: &Point3<f64>,
+    axis_point: &Point3<f64>,
+    axis_dir: &nalgebra::Vector3<f64>,
+) -> f64 {
+    let finite = inertia_com.iter().all(|x| x.is_finite())
+        && mass_kg.is_finite()
+        && com.coords.iter().all(|x| x.is_finite())
+        && axis_point.coords.iter().all(|x| x.is_finite())
+        && axis_dir.iter().all(|x| x.is_finite());
+    let len = axis_dir.norm();
+    if !finite || mass_kg < 0.0 || !(len > 0.0) || !len.is_finite() {
+        return f64::NAN;
+    }
+    let d = axis_dir / len;
+    let r = com - axis_point;
+    let r_perp = r - d * r.dot(&d);
+    // thesis 5.3.3.1: inertia about the wrist axis, shifted from the centre of mass.
+    d.dot(&(inertia_com * d)) + mass_kg * r_perp.norm_squared()
+}
+
+/// Momentum discharge efficiency delta in [0, 1] (thesis eq. 5.3).
+///
+/// `delta = max(0, tau~_u / |tau~_u| . tau_I / |tau_I|)`, torques about the centre of
+/// mass `com`, the point every torque of the E_i problem is taken about (thesis 5.3.3.2,
+/// `W_1 = [-n_u; -(P_u - O_COG) x n_u]`):
+/// - `tau~_u = (P_u - com) x (-n_u)` is the torque of a unit force along the inward use
+///   normal (`use_normal_out` is the outward normal n_u) at the use point P_u: the push of
+///   the struck target on the object, E_i's free reaction `W_1`.
+/// - `tau_I` is the inertial torque to be discharged at impact. The wrist turns the
+///   object about the approach axis z_g (`approach`) with angular velocity along +z_g
+///   (clockwise seen from behind the hand, thesis 4.3.2); the impact must brake that
+///   rotation, so the torque it has to deliver is along -z_g: the opposite of E_i's fixed
+///   d'Alembert torque `W-bar_1 = [0; I alpha z_g]`, which the grasp must balance. We
+///   read eq. 5.3's tau_I as this braking torque (`tau_I / |tau_I| = -z_g`, independent of
+///   I > 0 and, being a couple, of the point): then delta = 1 exactly where the reaction
+///   alone cancels the inertial torque of E_i, and delta = 0 where the reaction could only
+///   add to it (E_i then cannot use it), so delta and E_i agree. Literally reading tau_I
+///   as `W-bar_1` would reward the use points where the impact works against the grasp.
+///
+/// Equivalently `delta = max(0, ((P_u - com) x n_u) . z_g / |(P_u - com) x n_u|)`: 1 when
+/// the outward face at P_u leads the rotation (a rod turned about +z_g strikes with the
+/// face its motion points into). 0 where the inward force has no torque about the centre
+/// of mass (its line passes through it). NaN where an input is not finite or a direction
+/// has zero length.
+pub fn momentum_discharge(
+    com: &Point3<f64>,
+    use_point: &Point3<f64>,
+    use_normal_out: &nalgebra::Vector3<f64>,
+    approach: &nalgebra::Vector3<f64>,
+) -> f64 {
+    let finite = com.coords.iter().all(|x| x.is_finite())
+        && use_point.coords.iter().all(|x| x.is_finite())
+        && use_normal_out.iter().all(|x| x.is_finite())
+        && approach.iter().all(|x| x.is_finite());
+    let (n_len, z_len) = (use_normal_out.norm(), approach.norm());
+    if !finite || !(n_len > 0.0) || !(z_len > 0.0) || !n_len.is_finite() || !z_len.is_finite() {
+        return f64::NAN;
+    }
+    let r = use_point - com;
+    let tau_u = r.cross(&(-use_normal_out / n_len));
+    let tau_i = -approach / z_len;
+    let t = tau_u.norm();
+    if !(t > DISCHARGE_ZERO_TOL * r.norm()) {
+        return 0.0;
+    }
+    // thesis eq. 5.3
+    (tau_u.dot(&tau_i) / t).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod geometric_tests {
+    use super::*;
+    use crate::lp::{LpSettings, LpStatus, Physics, UseLocation, e_i};
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+    use proptest::prelude::*;
+    use std::f64::consts::FRAC_1_SQRT_2;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-9)
+    }
+
+    /// A thin uniform rod of mass m and length l along x, centred at its centre of mass.
+    fn rod(m: f64, l: f64) -> Matrix3<f64> {
+        let side = m * l * l / 12.0;
+        Matrix3::from_diagonal(&Vector3::new(0.0, side, side))
+    }
+
+    #[test]
+    fn inertia_of_a_rod_about_its_centre_its_end_and_an_offset_axis() {
+        let (m, l) = (0.3, 0.25);
+        let t = rod(m, l);
+        let c = Point3::origin();
+        let z = Vector3::z();
+        // About its centre, perpendicular: m l^2 / 12.
+        let centre = rotational_inertia(&t, m, &c, &c, &z);
+        assert!(close(centre, m * l * l / 12.0), "{centre}");
+        // About one end: m l^2 / 3.
+        let end = rotational_inertia(&t, m, &c, &Point3::new(-l / 2.0, 0.0, 0.0), &z);
+        assert!(close(end, m * l * l / 3.0), "{end}");
+        // About its own axis: 0 for a thin rod, wherever along the axis the point is.
+        let own = rotational_inertia(&t, m, &c, &Point3::new(0.7, 0.0, 0.0), &Vector3::x());
+        assert!(own.abs() < 1e-15, "{own}");
+        // An axis at 30 degrees to the rod through its centre: sin^2 m l^2 / 12.
+        let a = 30f64.to_radians();
+        let tilted = rotational_inertia(&t, m, &c, &c, &Vector3::new(a.cos(), a.sin(), 0.0));
+        assert!(
+            close(tilted, a.sin().powi(2) * m * l * l / 12.0),
+            "{tilted}"
+        );
+        // Parallel axis offset by d along y, also moved along the axis and given unnormalised.
+        let d = 0.08;
+        let off = rotational_inertia(&t, m, &c, &Point3::new(0.0, d, 5.0), &(3.0 * z));
+        assert!(close(off, m * l * l / 12.0 + m * d * d), "{off}");
+    }
+
+    #[test]
+    fn inertia_rejects_bad_input_with_nan() {
+        let t = rod(1.0, 1.0);
+        let o = Point3::origin();
+        assert!(rotational_inertia(&t, 1.0, &o, &o, &Vector3::zeros()).is_nan());
+        assert!(rotational_inertia(&t, -1.0, &o, &o, &Vector3::z()).is_nan());
+        assert!(rotational_inertia(&t, f64::NAN, &o, &o, &Vector3::z()).is_nan());
+        assert!(
+            rotational_inertia(
+                &t,
+                1.0,
+                &o,
+                &Point3::new(f64::INFINITY, 0.0, 0.0),
+                &Vector3::z()
+            )
+            .is_nan()
+        );
+        let mut bad = t;
+        bad[(0, 1)] = f64::NAN;
+        assert!(rotational_inertia(&bad, 1.0, &o, &o, &Vector3::z()).is_nan());
+    }
+
+    #[test]
+    fn inertia_of_the_built_in_mass_properties_matches_a_box() {
+        // A box from the mass module's exact integrals: a x b x c, density rho; about the
+        // z axis through a corner edge: m (a^2 + b^2) / 12 + m ((a/2)^2 + (b/2)^2).
+        let (a, b, c, rho) = (0.1, 0.04, 0.02, 800.0);
+        let v = |x: f64, y: f64, z: f64| Point3::new(x * a, y * b, z * c);
+        let mesh = crate::TriMesh {
+            vertices: vec![
+                v(0.0, 0.0, 0.0),
+                v(1.0, 0.0, 0.0),
+                v(1.0, 1.0, 0.0),
+                v(0.0, 1.0, 0.0),
+                v(0.0, 0.0, 1.0),
+                v(1.0, 0.0, 1.0),
+                v(1.0, 1.0, 1.0),
+                v(0.0, 1.0, 1.0),
+            ],
+            triangles: vec![
+                [0, 2, 1],
+                [0, 3, 2],
+                [4, 5, 6],
+                [4, 6, 7],
+                [0, 1, 5],
+                [0, 5, 4],
+                [1, 2, 6],
+                [1, 6, 5],
+                [2, 3, 7],
+                [2, 7, 6],
+                [3, 0, 4],
+                [3, 4, 7],
+            ],
+        };
+        let mp = crate::mass::exact("box", &mesh, rho, Vec::new()).unwrap();
+        let m = rho * a * b * c;
+        let expect = m * (a * a + b * b) / 12.0 + m * (a * a + b * b) / 4.0;
+        let got = rotational_inertia(
+            &mp.inertia_kg_m2,
+            mp.mass_kg,
+            &mp.center_of_mass,
+            &Point3::origin(),
+            &Vector3::z(),
+        );
+        assert!((got - expect).abs() < 1e-9 * expect, "{got} {expect}");
+    }
+
+    #[test]
+    fn delta_of_a_rod_struck_at_its_tip() {
+        // The rod lies along +x from its centre of mass; the wrist turns it about +z, so its
+        // tip (L, 0, 0) moves along +y: the face looking +y strikes, the face looking -y
+        // trails, the tip's end face (normal +x) pushes through the centre of mass.
+        let (c, z) = (Point3::origin(), Vector3::z());
+        let tip = Point3::new(0.2, 0.0, 0.0);
+        assert_eq!(momentum_discharge(&c, &tip, &Vector3::y(), &z), 1.0);
+        assert_eq!(momentum_discharge(&c, &tip, &-Vector3::y(), &z), 0.0);
+        assert_eq!(momentum_discharge(&c, &tip, &Vector3::x(), &z), 0.0);
+        // Turning the other way swaps the faces.
+        assert_eq!(momentum_discharge(&c, &tip, &-Vector3::y(), &-z), 1.0);
+        // A normal tilted 45 degrees toward the approach axis: half its force has no
+        // torque about z: (0.2 x (0, 1, 1)/sqrt2) = 0.2 (0, -1, 1)/sqrt2, cos = 1/sqrt2.
+        let tilted = momentum_discharge(&c, &tip, &Vector3::new(0.0, 1.0, 1.0), &z);
+        assert!(close(tilted, FRAC_1_SQRT_2), "{tilted}");
+        // Only the direction of the normal and of the axis count.
+        assert_eq!(
+            momentum_discharge(&c, &tip, &(7.0 * Vector3::y()), &(0.1 * z)),
+            1.0
+        );
+        // Bad input.
+        assert!(momentum_discharge(&c, &tip, &Vector3::zeros(), &z).is_nan());
+        assert!(momentum_discharge(&c, &tip, &Vector3::y(), &Vector3::zeros()).is_nan());
+        assert!(
+            momentum_discharge(&c, &Point3::new(f64::NAN, 0.0, 0.0), &Vector3::y(), &z).is_nan()
+        );
+        // The use point at the centre of mass has no lever.
+        assert_eq!(momentum_discharge(&c, &c, &Vector3::y(), &z), 0.0);
+    }
+
+    #[test]
+    fn delta_one_is_where_e_i_takes_the_impact_on_the_use_point() {
+        // Two fingers squeeze at x = +-a; the use point is at height h with outward normal
+        // -x. Turning about -y the reaction alone cancels the inertial torque (delta = 1,
+        // E_i = tau / h by the lever); about +y it would add to it (delta = 0, the fingers'
+        // friction takes it all: E_i = tau / (a mu)).
+        let (a, h, mu, inertia) = (0.03, 0.2, 0.5, 2e-3);
+        let contacts: Vec<ContactPoint> = [(a, -1.0), (-a, 1.0)]
+            .iter()
+            .map(|&(x, n)| ContactPoint {
+                point: Point3::new(x, 0.0, 0.0),
+                normal_in: Vector3::new(n, 0.0, 0.0),
+                mu,
+            })
+            .collect();
+        let use_location = UseLocation {
+            point: Point3::new(0.0, 0.0, h),
+            normal_out: -Vector3::x(),
+        };
+        let (p, s) = (Physics::default(), LpSettings::default());
+        let tau = inertia * p.alpha_impact_rad_s2;
+        let c = Point3::origin();
+        for (axis, delta, effort) in [
+            (-Vector3::y(), 1.0, tau / h),
+            (Vector3::y(), 0.0, tau / (a * mu)),
+        ] {
+            let d = momentum_discharge(&c, &use_location.point, &use_location.normal_out, &axis);
+            assert_eq!(d, delta);
+            let out = e_i(&contacts, c, &use_location, &axis, inertia, &p, &s).unwrap();
+            assert_eq!(out.status, LpStatus::Solved);
+            assert!(
+                (out.value - effort).abs() < 1e-6 * effort,
+                "{} {effort}",
+                out.value
+            );
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        #[test]
+        fn geometric_metrics_are_frame_invariant_and_bounded(
+            ax in -PI_F..PI_F, ay in -PI_F..PI_F, az in -PI_F..PI_F,
+            p in prop::array::uniform3(-0.2f64..0.2),
+            q in prop::array::uniform3(-0.2f64..0.2),
+            n in prop::array::uniform3(-1.0f64..1.0),
+            z in prop::array::uniform3(-1.0f64..1.0),
+            diag in prop::array::uniform3(1e-5f64..1e-3),
+            m in 0.01f64..2.0,
+            slide in -1.0f64..1.0,
+        ) {
+            let (n, z) = (Vector3::from(n), Vector3::from(z));
+            prop_assume!(n.norm() > 1e-3 && z.norm() > 1e-3);
+            let (com, use_point, palm) = (Point3::from(p), Point3::from(q), Point3::new(0.01, -0.02, 0.03));
+            let rot = Rotation3::from_euler_angles(ax, ay, az);
+            let t = Matrix3::from_diagonal(&Vector3::from(diag));
+            let inertia = rotational_inertia(&t, m, &com, &palm, &z);
+            prop_assert!(inertia >= diag.iter().copied().fold(f64::INFINITY, f64::min) - 1e-15);
+            // Rotating everything together changes nothing; nor does sliding the axis point
+            // along the axis.
+            let moved = rotational_inertia(
+                &(rot.matrix() * t * rot.matrix().transpose()),
+                m,
+                &(rot * com),
+                &(rot * (palm + z * slide)),
+                &(rot * z),
+            );
+            prop_assert!((moved - inertia).abs() <= 1e-9 * inertia);
+            let d = momentum_discharge(&com, &use_point, &n, &z);
+            prop_assert!((0.0..=1.0).contains(&d));
+            let d_rot = momentum_discharge(&(rot * com), &(rot * use_point), &(rot * n), &(rot * z));
+            prop_assert!((d - d_rot).abs() <= 1e-9);
+            // A use point on the far side of the centre of mass with the opposite normal
+            // has the same torque: the same delta.
+            let mirrored = momentum_discharge(&com, &(com - (use_point - com)), &-n, &z);
+            prop_assert!((d - mirrored).abs() <= 1e-9);
+        }
+    }
+
+    const PI_F: f64 = std::f64::consts::PI;
+}
