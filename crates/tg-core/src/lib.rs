@@ -14,6 +14,7 @@ pub mod objects;
 pub mod sample;
 pub mod stream;
 pub mod summary;
+pub mod task;
 pub mod wrench;
 
 pub use mesh::{Mesh, MeshError, TriMesh};

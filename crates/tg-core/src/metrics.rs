@@ -1039,7 +1039,7 @@ pub fn rotational_inertia(
         && axis_point.coords.iter().all(|x| x.is_finite())
         && axis_dir.iter().all(|x| x.is_finite());
     let len = axis_dir.norm();
-    if !finite || mass_kg < 0.0 || !(len > 0.0) || !len.is_finite() {
+    if !finite || mass_kg < 0.0 || len == 0.0 || !len.is_finite() {
         return f64::NAN;
     }
     let d = axis_dir / len;
@@ -1084,14 +1084,17 @@ pub fn momentum_discharge(
         && use_normal_out.iter().all(|x| x.is_finite())
         && approach.iter().all(|x| x.is_finite());
     let (n_len, z_len) = (use_normal_out.norm(), approach.norm());
-    if !finite || !(n_len > 0.0) || !(z_len > 0.0) || !n_len.is_finite() || !z_len.is_finite() {
+    if !finite || n_len == 0.0 || z_len == 0.0 || !n_len.is_finite() || !z_len.is_finite() {
         return f64::NAN;
     }
     let r = use_point - com;
     let tau_u = r.cross(&(-use_normal_out / n_len));
     let tau_i = -approach / z_len;
     let t = tau_u.norm();
-    if !(t > DISCHARGE_ZERO_TOL * r.norm()) {
+    if !t.is_finite() {
+        return f64::NAN;
+    }
+    if t <= DISCHARGE_ZERO_TOL * r.norm() {
         return 0.0;
     }
     // thesis eq. 5.3
