@@ -211,3 +211,74 @@ fn hand_prints_link_poses_and_rejects_bad_dofs() {
         .unwrap();
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("shadow"));
 }
+
+#[test]
+fn grasp_maps_a_point_to_contacts() {
+    let out = tg_gen()
+        .args([
+            "grasp",
+            "--object",
+            "builtin:mug",
+            "--hand",
+            "barrett",
+            "--x",
+            "0.3,0.2,0.7,0.5,0.5,0.5",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "ok");
+    let contacts = v["contacts"].as_array().unwrap();
+    assert!(contacts.len() >= 3, "{contacts:?}");
+    for c in contacts {
+        let n: Vec<f64> = c["normal"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!((n.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9);
+        assert_eq!(c["mu"], 0.2);
+        assert!(c["separation_m"].as_f64().unwrap().abs() <= 2e-4 + 1e-12);
+    }
+    // The palm started behind the aimed point and moved along the approach.
+    assert!(v["approach_travel_m"].as_f64().unwrap() > 0.0);
+    // Same input, same output.
+    let again = tg_gen()
+        .args([
+            "grasp",
+            "--object",
+            "builtin:mug",
+            "--hand",
+            "barrett",
+            "--x",
+            "0.3,0.2,0.7,0.5,0.5,0.5",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.stdout, again.stdout);
+
+    let bad = tg_gen()
+        .args(["grasp", "--object", "builtin:mug", "--x", "0.1,0.2"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("6 numbers"));
+    let outside = tg_gen()
+        .args(["grasp", "--object", "builtin:mug", "--x", "0,0,0,0,0,2"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&outside.stderr).contains("outside the unit interval"));
+    let unknown = tg_gen()
+        .args(["grasp", "--object", "builtin:teapot", "--x", "0,0,0,0,0,0"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("teapot"));
+}
