@@ -5,6 +5,7 @@
 //! each item. See `DESIGN.md` of the project for the overall picture.
 
 pub mod curvature;
+pub mod evaluate;
 pub mod grasp;
 pub mod hand;
 pub mod lp;
