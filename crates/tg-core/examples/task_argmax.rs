@@ -1,0 +1,202 @@
+//! Viable fraction and task argmax (thesis 6.1, 6.2 "direct optimisation") on the
+//! built-in objects with the Barrett hand.
+//!
+//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all] [MU]`: for
+//! every built-in object (or only OBJECT), with the metal-plastic friction coefficient
+//! MU (default GraspIt!'s 0.2, the thesis' assumption; 1.0 is GraspIt!'s BH8-280 rubber
+//! links on plastic), N random unbiased grasps (default 2000) from run
+//! seed 1, K = 8 uniform use locations per viable grasp. Prints per object the grasp
+//! outcomes, the force-closure and viable fractions, and for pick, cut and beat
+//! (default thresholds) the argmax (grasp, use) pair with its metrics and where it
+//! grips: the contact centroid's and the wrist axis' distance from the centre of mass,
+//! and for blades the use point's distance from the nearest cutting edge.
+
+use nalgebra::{Point3, Vector3};
+use tg_core::evaluate::{EvalConfig, Evaluator, GraspRecord, UseRecord};
+use tg_core::grasp::{GraspConfig, GraspSim, GraspStatus};
+use tg_core::hand::Hand;
+use tg_core::mesh::Mesh;
+use tg_core::task::{TaskSet, ThresholdMode};
+
+const RUN_SEED: u64 = 1;
+
+struct Best {
+    value: f64,
+    sample: u64,
+    grasp: GraspRecord,
+    use_record: UseRecord,
+}
+
+fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+/// Distance from `p` to the nearest cutting-edge segment, or `None` without edges.
+fn edge_distance(name: &str, p: &Point3<f64>) -> Option<f64> {
+    let built = tg_core::objects::build_detailed(name)?;
+    let v = &built.mesh.vertices;
+    built
+        .cutting_edges
+        .iter()
+        .flat_map(|chain| chain.windows(2))
+        .filter_map(|w| Some(distance_to_segment(p, v.get(w[0] as usize)?, v.get(w[1] as usize)?)))
+        .reduce(f64::min)
+}
+
+fn centroid(g: &GraspRecord) -> Option<Point3<f64>> {
+    if g.contacts.is_empty() {
+        return None;
+    }
+    let sum: Vector3<f64> = g.contacts.iter().map(|c| c.point.coords).sum();
+    Some(Point3::from(sum / g.contacts.len() as f64))
+}
+
+fn axis_distance(g: &GraspRecord, com: &Point3<f64>) -> f64 {
+    let d = g.approach().normalize();
+    let r = com - g.palm_pose.position;
+    (r - d * r.dot(&d)).norm()
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let n: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(2000);
+    let only = args.get(2).cloned().filter(|o| o != "all");
+    let mu: Option<f64> = args.get(3).map(|s| s.parse()).transpose()?;
+    let mut grasp_config = GraspConfig::default();
+    if let Some(mu) = mu {
+        grasp_config.friction.set("metal", "plastic", mu)?;
+    }
+    let tasks = TaskSet::default();
+    let mut total = (0u64, 0u64, 0u64);
+    println!(
+        "{:<17} {:>6} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>7} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6}",
+        "object", "tris", "ok", "miss", "start", "nocon", "contac", "fc", "eps_med", "eps_max", "eps_ok", "eh_ok", "viable", "viab%", "s"
+    );
+    let mut reports = Vec::new();
+    for spec in tg_core::objects::catalogue() {
+        if only.as_deref().is_some_and(|o| o != spec.name) {
+            continue;
+        }
+        let tri = tg_core::objects::build(spec.name).ok_or("unknown object")?;
+        let mesh = Mesh::from_trimesh(spec.name, tri)?;
+        let sim = GraspSim::new(Hand::builtin("barrett")?, grasp_config.clone())?;
+        let ev = Evaluator::new(mesh, sim, EvalConfig::default(), tasks.clone())?;
+        let com = ev.mass().center_of_mass;
+        let r_max = ev.mass().max_radius_m;
+        let started = std::time::Instant::now();
+        let (mut ok, mut missed, mut start, mut nocontact, mut contacts) = (0, 0, 0, 0, 0usize);
+        let (mut fc, mut viable) = (0u64, 0u64);
+        // Of the force-closure grasps: epsilon values, and how many pass each half of eq. 6.1.
+        let (mut fc_eps, mut eps_ok, mut e_h_ok) = (Vec::new(), 0u64, 0u64);
+        let mut best: [Option<Best>; 3] = [None, None, None];
+        for i in 0..n {
+            let s = ev.evaluate_sample(RUN_SEED, i)?;
+            match s.grasp.status {
+                GraspStatus::Ok => {
+                    ok += 1;
+                    contacts += s.grasp.contacts.len();
+                }
+                GraspStatus::Missed => missed += 1,
+                GraspStatus::StartInCollision => start += 1,
+                GraspStatus::NoContactAfterClose => nocontact += 1,
+            }
+            fc += u64::from(s.grasp.force_closure);
+            if s.grasp.force_closure {
+                fc_eps.push(s.grasp.epsilon.value);
+                eps_ok += u64::from(s.grasp.epsilon.value > tg_core::task::VIABLE_EPS);
+                e_h_ok += u64::from(s.grasp.metrics().e_h_sum() < tg_core::task::VIABLE_E_H_SUM);
+            }
+            viable += u64::from(s.grasp.viable);
+            for u in &s.uses {
+                for (slot, task) in best.iter_mut().zip(["pick", "cut", "beat"]) {
+                    let v = u
+                        .score(ev.tasks(), task, ThresholdMode::Default)
+                        .unwrap_or(f64::NEG_INFINITY);
+                    if v > f64::NEG_INFINITY && slot.as_ref().is_none_or(|b| v > b.value) {
+                        *slot = Some(Best {
+                            value: v,
+                            sample: s.index,
+                            grasp: s.grasp.clone(),
+                            use_record: u.clone(),
+                        });
+                    }
+                }
+            }
+        }
+        let secs = started.elapsed().as_secs_f64();
+        fc_eps.sort_by(f64::total_cmp);
+        let eps_med = fc_eps.get(fc_eps.len() / 2).copied().unwrap_or(f64::NAN);
+        let eps_max = fc_eps.last().copied().unwrap_or(f64::NAN);
+        total.0 += n;
+        total.1 += fc;
+        total.2 += viable;
+        println!(
+            "{:<17} {:>6} {:>5} {:>5} {:>5} {:>5} {:>6.2} {:>5} {:>7.4} {:>7.4} {:>6} {:>6} {:>6} {:>6.2} {:>6.1}",
+            spec.name,
+            ev.mesh().tri.triangles.len(),
+            ok,
+            missed,
+            start,
+            nocontact,
+            contacts as f64 / f64::from(ok.max(1)),
+            fc,
+            eps_med,
+            eps_max,
+            eps_ok,
+            e_h_ok,
+            viable,
+            100.0 * viable as f64 / n as f64,
+            secs
+        );
+        reports.push((spec.name, com, r_max, best));
+    }
+    println!(
+        "all: {} grasps, force closure {:.2} %, viable {:.2} %",
+        total.0,
+        100.0 * total.1 as f64 / total.0.max(1) as f64,
+        100.0 * total.2 as f64 / total.0.max(1) as f64
+    );
+    for (name, com, r_max, best) in &reports {
+        println!("\n{name}: max radius {:.1} mm", r_max * 1e3);
+        for (task, b) in ["pick", "cut", "beat"].iter().zip(best) {
+            let Some(b) = b else {
+                println!("  {task:<4}: no feasible (grasp, use) pair");
+                continue;
+            };
+            let g = &b.grasp;
+            let u = &b.use_record;
+            let m = u.metrics(g);
+            let grip = centroid(g).map_or(f64::NAN, |c| (c - com).norm());
+            let edge = edge_distance(name, &u.point)
+                .map_or(String::new(), |d| format!(" edge_dist={:.2}mm", d * 1e3));
+            println!(
+                "  {task:<4}: value={:.4} sample={} use={} contacts={} eps={:.3} E_h_sum={:.2} I={:.3e} E_i={:.3} delta={:.3} U_tau={:.2} U_g={:.3e} grip_com_dist={:.1}mm axis_com_dist={:.1}mm use_com_dist={:.1}mm use=({:.1},{:.1},{:.1})mm{edge}",
+                b.value,
+                b.sample,
+                u.index,
+                g.contacts.len(),
+                m.eps,
+                m.e_h_sum(),
+                m.inertia,
+                m.e_i,
+                m.delta,
+                m.u_tau,
+                m.u_g,
+                grip * 1e3,
+                axis_distance(g, com) * 1e3,
+                (u.point - com).norm() * 1e3,
+                u.point.x * 1e3,
+                u.point.y * 1e3,
+                u.point.z * 1e3,
+            );
+        }
+    }
+    Ok(())
+}
