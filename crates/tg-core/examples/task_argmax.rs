@@ -5,9 +5,10 @@
 //! every built-in object (or only OBJECT), with the metal-plastic friction coefficient
 //! MU (default GraspIt!'s 0.2, the thesis' assumption; 1.0 is GraspIt!'s BH8-280 rubber
 //! links on plastic), N random unbiased grasps (default 2000) from run
-//! seed 1, K = 8 uniform use locations per viable grasp. Prints per object the grasp
+//! seed 1, K = 8 uniform use locations per force-closure grasp. Prints per object the grasp
 //! outcomes, the force-closure and viable fractions, and for pick, cut and beat
-//! (default thresholds) the argmax (grasp, use) pair with its metrics and where it
+//! the argmax (grasp, use) pair, over viable grasps in the default mode and over all
+//! force-closure grasps (cut and beat in the `no_robustness` mode), with its metrics and where it
 //! grips: the contact centroid's and the wrist axis' distance from the centre of mass,
 //! and for blades the use point's distance from the nearest cutting edge.
 
@@ -16,9 +17,23 @@ use tg_core::evaluate::{EvalConfig, Evaluator, GraspRecord, UseRecord};
 use tg_core::grasp::{GraspConfig, GraspSim, GraspStatus};
 use tg_core::hand::Hand;
 use tg_core::mesh::Mesh;
+use tg_core::stream::Stream;
 use tg_core::task::{TaskSet, ThresholdMode};
 
 const RUN_SEED: u64 = 1;
+
+/// K: use locations per force-closure grasp.
+const USES: usize = 8;
+
+/// The rankings printed: (task, threshold mode, viable grasps only).
+const RANKINGS: [(&str, ThresholdMode, bool); 6] = [
+    ("pick", ThresholdMode::Default, true),
+    ("cut", ThresholdMode::Default, true),
+    ("beat", ThresholdMode::Default, true),
+    ("pick", ThresholdMode::Default, false),
+    ("cut", ThresholdMode::NoRobustness, false),
+    ("beat", ThresholdMode::NoRobustness, false),
+];
 
 struct Best {
     value: f64,
@@ -95,35 +110,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (mut fc, mut viable) = (0u64, 0u64);
         // Of the force-closure grasps: epsilon values, and how many pass each half of eq. 6.1.
         let (mut fc_eps, mut eps_ok, mut e_h_ok) = (Vec::new(), 0u64, 0u64);
-        let mut best: [Option<Best>; 3] = [None, None, None];
+        let mut best: [Option<Best>; 6] = Default::default();
         for i in 0..n {
-            let s = ev.evaluate_sample(RUN_SEED, i)?;
-            match s.grasp.status {
+            // evaluate_sample's stream layout, but use locations for every force-closure
+            // grasp, so that tasks can also be ranked without the viable filter.
+            let mut stream = Stream::new(RUN_SEED, ev.object_id(), i);
+            let x = stream.unit_point::<6>();
+            let grasp = ev.evaluate_grasp(&ev.pregrasp_mapper().unbiased(&x))?;
+            match grasp.status {
                 GraspStatus::Ok => {
                     ok += 1;
-                    contacts += s.grasp.contacts.len();
+                    contacts += grasp.contacts.len();
                 }
                 GraspStatus::Missed => missed += 1,
                 GraspStatus::StartInCollision => start += 1,
                 GraspStatus::NoContactAfterClose => nocontact += 1,
             }
-            fc += u64::from(s.grasp.force_closure);
-            if s.grasp.force_closure {
-                fc_eps.push(s.grasp.epsilon.value);
-                eps_ok += u64::from(s.grasp.epsilon.value > tg_core::task::VIABLE_EPS);
-                e_h_ok += u64::from(s.grasp.metrics().e_h_sum() < tg_core::task::VIABLE_E_H_SUM);
+            fc += u64::from(grasp.force_closure);
+            viable += u64::from(grasp.viable);
+            if !grasp.force_closure {
+                continue;
             }
-            viable += u64::from(s.grasp.viable);
-            for u in &s.uses {
-                for (slot, task) in best.iter_mut().zip(["pick", "cut", "beat"]) {
-                    let v = u
-                        .score(ev.tasks(), task, ThresholdMode::Default)
-                        .unwrap_or(f64::NEG_INFINITY);
+            fc_eps.push(grasp.epsilon.value);
+            eps_ok += u64::from(grasp.epsilon.value > tg_core::task::VIABLE_EPS);
+            e_h_ok += u64::from(grasp.metrics().e_h_sum() < tg_core::task::VIABLE_E_H_SUM);
+            for k in 0..USES {
+                let [a, b] = stream.unit_point::<2>();
+                let u = ev.evaluate_use(&grasp, &ev.use_mapper().uniform(a, b), k)?;
+                for (slot, (task, mode, viable_only)) in best.iter_mut().zip(RANKINGS) {
+                    if viable_only && !grasp.viable {
+                        continue;
+                    }
+                    let v = u.score(ev.tasks(), task, mode).unwrap_or(f64::NEG_INFINITY);
                     if v > f64::NEG_INFINITY && slot.as_ref().is_none_or(|b| v > b.value) {
                         *slot = Some(Best {
                             value: v,
-                            sample: s.index,
-                            grasp: s.grasp.clone(),
+                            sample: i,
+                            grasp: grasp.clone(),
                             use_record: u.clone(),
                         });
                     }
@@ -165,9 +188,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     for (name, com, r_max, best) in &reports {
         println!("\n{name}: max radius {:.1} mm", r_max * 1e3);
-        for (task, b) in ["pick", "cut", "beat"].iter().zip(best) {
+        for ((task, mode, viable_only), b) in RANKINGS.iter().zip(best) {
+            let over = if *viable_only { "viable" } else { "force closure" };
+            let task = format!("{task} [{mode}, {over}]");
             let Some(b) = b else {
-                println!("  {task:<4}: no feasible (grasp, use) pair");
+                println!("  {task:<34}: no feasible (grasp, use) pair");
                 continue;
             };
             let g = &b.grasp;
@@ -177,7 +202,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let edge = edge_distance(name, &u.point)
                 .map_or(String::new(), |d| format!(" edge_dist={:.2}mm", d * 1e3));
             println!(
-                "  {task:<4}: value={:.4} sample={} use={} contacts={} eps={:.3} E_h_sum={:.2} I={:.3e} E_i={:.3} delta={:.3} U_tau={:.2} U_g={:.3e} grip_com_dist={:.1}mm axis_com_dist={:.1}mm use_com_dist={:.1}mm use=({:.1},{:.1},{:.1})mm{edge}",
+                "  {task:<34}: value={:.4} sample={} use={} contacts={} eps={:.3} E_h_sum={:.2} I={:.3e} E_i={:.3} delta={:.3} U_tau={:.2} U_g={:.3e} grip_com_dist={:.1}mm axis_com_dist={:.1}mm use_com_dist={:.1}mm use=({:.1},{:.1},{:.1})mm{edge}",
                 b.value,
                 b.sample,
                 u.index,
