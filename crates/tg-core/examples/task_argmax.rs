@@ -61,7 +61,13 @@ fn edge_distance(name: &str, p: &Point3<f64>) -> Option<f64> {
         .cutting_edges
         .iter()
         .flat_map(|chain| chain.windows(2))
-        .filter_map(|w| Some(distance_to_segment(p, v.get(w[0] as usize)?, v.get(w[1] as usize)?)))
+        .filter_map(|w| {
+            Some(distance_to_segment(
+                p,
+                v.get(w[0] as usize)?,
+                v.get(w[1] as usize)?,
+            ))
+        })
         .reduce(f64::min)
 }
 
@@ -92,7 +98,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut total = (0u64, 0u64, 0u64);
     println!(
         "{:<17} {:>6} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>7} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6}",
-        "object", "tris", "ok", "miss", "start", "nocon", "contac", "fc", "eps_med", "eps_max", "eps_ok", "eh_ok", "viable", "viab%", "s"
+        "object",
+        "tris",
+        "ok",
+        "miss",
+        "start",
+        "nocon",
+        "contac",
+        "fc",
+        "eps_med",
+        "eps_max",
+        "eps_ok",
+        "eh_ok",
+        "viable",
+        "viab%",
+        "s"
     );
     let mut reports = Vec::new();
     for spec in tg_core::objects::catalogue() {
@@ -189,7 +209,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, com, r_max, best) in &reports {
         println!("\n{name}: max radius {:.1} mm", r_max * 1e3);
         for ((task, mode, viable_only), b) in RANKINGS.iter().zip(best) {
-            let over = if *viable_only { "viable" } else { "force closure" };
+            let over = if *viable_only {
+                "viable"
+            } else {
+                "force closure"
+            };
             let task = format!("{task} [{mode}, {over}]");
             let Some(b) = b else {
                 println!("  {task:<34}: no feasible (grasp, use) pair");
