@@ -226,7 +226,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let edge = edge_distance(name, &u.point)
                 .map_or(String::new(), |d| format!(" edge_dist={:.2}mm", d * 1e3));
             println!(
-                "  {task:<34}: value={:.4} sample={} use={} contacts={} eps={:.3} E_h_sum={:.2} I={:.3e} E_i={:.3} delta={:.3} U_tau={:.2} U_g={:.3e} grip_com_dist={:.1}mm axis_com_dist={:.1}mm use_com_dist={:.1}mm use=({:.1},{:.1},{:.1})mm{edge}",
+                "  {task:<34}: value={:.4e} sample={} use={} contacts={} eps={:.3} E_h_sum={:.2} I={:.3e} E_i={:.3} delta={:.3} U_tau={:.2} U_g={:.3e} grip_com_dist={:.1}mm axis_com_dist={:.1}mm use_com_dist={:.1}mm use=({:.1},{:.1},{:.1})mm{edge}",
                 b.value,
                 b.sample,
                 u.index,
