@@ -67,6 +67,7 @@ mod tests;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, Vector3};
 
 pub use friction::FrictionTable;
+pub(crate) use parry::hull_vertices;
 
 use crate::hand::{Closing as ClosingDir, Hand, HandError, JointKind};
 use crate::mesh::TriMesh;

@@ -56,6 +56,14 @@ fn to_vector(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x, v.y, v.z)
 }
 
+/// The vertices of the convex hull of `points` (interior and duplicate points dropped),
+/// or `None` when they span no volume.
+pub(crate) fn hull_vertices(points: &[Point3<f64>]) -> Option<Vec<Point3<f64>>> {
+    let pts: Vec<Vector> = points.iter().map(|p| to_vec(&p.coords)).collect();
+    let hull = ConvexPolyhedron::from_convex_hull(&pts)?;
+    Some(hull.points().iter().map(|&v| to_point(v)).collect())
+}
+
 /// The object as parry sees it, built once per object.
 pub(super) struct ObjectShape {
     mesh: TriMesh,

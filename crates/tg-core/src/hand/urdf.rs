@@ -5,7 +5,13 @@
 //! * `<link name>` with any number of `<collision>`: `<origin xyz rpy>` and a
 //!   `<geometry>` holding one `<box size>`, `<cylinder radius length>`,
 //!   `<sphere radius>` or `<capsule radius length>` (along z, a common extension).
-//!   `<mesh>` collision geometry is refused: it needs a file this reader does not open.
+//!   `<mesh filename scale>` collision geometry becomes the convex hull of the mesh's
+//!   vertices (only the hull vertices are kept); it is read only through
+//!   [`Hand::from_urdf_file`], which resolves `filename` against the URDF's folder:
+//!   `package://<pkg>/rest` is taken as `rest` relative to that folder (no ROS package
+//!   lookup), `file://` is stripped, relative paths are relative to the folder and
+//!   absolute paths are kept. `scale` is one or three positive factors (x, y, z) applied
+//!   to the file's coordinates, which are otherwise taken as metres (URDF's unit).
 //!   `<visual>` and `<inertial>` are ignored.
 //! * `<joint name type>` of type `revolute`, `continuous`, `prismatic` or `fixed`,
 //!   with `<parent link>`, `<child link>`, `<origin>`, `<axis xyz>` (default 1 0 0),
@@ -38,6 +44,7 @@
 //! ```
 
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use roxmltree::{Document, Node};
@@ -48,7 +55,19 @@ use super::{
     Approach, DofSpec, Geometry, Hand, HandError, HandSpec, JointKind, JointSpec, LinkSpec, Shape,
     assemble,
 };
-use crate::mesh::{Location, ParseError};
+use crate::mesh::{Location, Mesh, ParseError, Scale};
+
+impl Hand {
+    /// Loads a URDF file and an optional sidecar text; `<mesh>` collision files are
+    /// resolved against the URDF's folder and become convex hulls (see [`crate::hand`]'s URDF notes).
+    pub fn from_urdf_file(path: &Path, sidecar: Option<&str>) -> Result<Hand, HandError> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            HandError::invalid(path.display().to_string(), format!("cannot read URDF: {e}"))
+        })?;
+        let base = path.parent().unwrap_or_else(|| Path::new(""));
+        parse_with(&text, sidecar, Some(base))
+    }
+}
 
 /// The material of links the sidecar does not name: metal fingers, as the thesis assumes (5.3.3).
 pub const DEFAULT_MATERIAL: &str = "metal";
@@ -177,8 +196,82 @@ fn origin_of(parent: Node) -> Result<Isometry3<f64>, HandError> {
     ))
 }
 
-/// The collision shapes of a `<link>`.
-fn shapes_of(link: Node) -> Result<Vec<Shape>, HandError> {
+/// Where a `<mesh filename>` points, given the URDF's folder.
+fn mesh_path(base: &Path, filename: &str) -> PathBuf {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        // The package name is dropped: meshes ship beside the URDF, not in a ROS workspace.
+        let rest = rest.split_once('/').map_or("", |(_, r)| r);
+        return base.join(rest);
+    }
+    let plain = filename.strip_prefix("file://").unwrap_or(filename);
+    base.join(plain)
+}
+
+/// The convex hull of a `<mesh>` element's file, scaled as it says.
+fn mesh_hull(g: Node, base: Option<&Path>) -> Result<Geometry, HandError> {
+    let Some(base) = base else {
+        return Err(HandError::invalid(
+            key_of(g),
+            "mesh collision geometry needs the URDF's folder: load it with Hand::from_urdf_file",
+        ));
+    };
+    let filename = attr(g, "filename")?;
+    let scale = match g.attribute("scale") {
+        None => Vector3::repeat(1.0),
+        Some(text) if text.split_whitespace().count() == 1 => {
+            Vector3::repeat(numbers::<1>(g, "scale", text)?[0])
+        }
+        Some(text) => Vector3::from(numbers::<3>(g, "scale", text)?),
+    };
+    if !scale.iter().all(|&f| f > 0.0) {
+        return Err(HandError::invalid(
+            key_of(g),
+            format!("mesh `{filename}`: scale factors must be positive"),
+        ));
+    }
+    let path = mesh_path(base, filename);
+    let bad = |message: String| {
+        HandError::invalid(
+            key_of(g),
+            format!("mesh `{filename}` ({}): {message}", path.display()),
+        )
+    };
+    let mesh = Mesh::load(&path, Scale::Factor(1.0)).map_err(|e| bad(e.to_string()))?;
+    let points: Vec<Point3<f64>> = mesh
+        .tri
+        .vertices
+        .iter()
+        .map(|p| Point3::from(p.coords.component_mul(&scale)))
+        .collect();
+    let hull = crate::grasp::hull_vertices(&points)
+        .filter(|h| spans_volume(h))
+        .ok_or_else(|| bad("its vertices span no volume, so it has no convex hull".into()))?;
+    Ok(Geometry::ConvexHull { points: hull })
+}
+
+/// Whether the points are not all within a relative 1e-9 of one plane.
+fn spans_volume(points: &[Point3<f64>]) -> bool {
+    let Some(&p0) = points.first() else {
+        return false;
+    };
+    let far = |f: &dyn Fn(&Point3<f64>) -> f64| {
+        points
+            .iter()
+            .copied()
+            .max_by(|a, b| f(a).total_cmp(&f(b)))
+            .unwrap_or(p0)
+    };
+    let p1 = far(&|p| (p - p0).norm());
+    let size = (p1 - p0).norm();
+    let u = p1 - p0;
+    let p2 = far(&|p| u.cross(&(p - p0)).norm());
+    let n = u.cross(&(p2 - p0));
+    let p3 = far(&|p| n.dot(&(p - p0)).abs());
+    size > 0.0 && n.dot(&(p3 - p0)).abs() > 1e-9 * size.powi(3)
+}
+
+/// The collision shapes of a `<link>`; `base` is the URDF's folder when known.
+fn shapes_of(link: Node, base: Option<&Path>) -> Result<Vec<Shape>, HandError> {
     let mut shapes = Vec::new();
     for collision in children(link, "collision") {
         let pose = origin_of(collision)?;
@@ -217,12 +310,7 @@ fn shapes_of(link: Node) -> Result<Vec<Shape>, HandError> {
                     radius: number(g, "radius")?,
                 }
             }
-            "mesh" => {
-                return Err(HandError::invalid(
-                    key_of(g),
-                    "mesh collision geometry is not supported; use box, cylinder, sphere or capsule",
-                ));
-            }
+            "mesh" => mesh_hull(g, base)?,
             other => {
                 return Err(HandError::invalid(
                     key_of(g),
@@ -320,8 +408,13 @@ fn joint_of<'a, 'i>(node: Node<'a, 'i>) -> Result<UrdfJoint<'a, 'i>, HandError> 
     })
 }
 
-/// Parses a URDF and an optional sidecar into a validated [`Hand`].
+/// Parses a URDF and an optional sidecar into a validated [`Hand`]; `<mesh>` is refused.
 pub(crate) fn parse(urdf: &str, sidecar: Option<&str>) -> Result<Hand, HandError> {
+    parse_with(urdf, sidecar, None)
+}
+
+/// Parses a URDF whose `<mesh>` files, if any, lie relative to `base`.
+fn parse_with(urdf: &str, sidecar: Option<&str>, base: Option<&Path>) -> Result<Hand, HandError> {
     let doc = Document::parse(urdf).map_err(|e| {
         HandError::Syntax(ParseError::new(
             Location::Line(e.pos().row as usize),
@@ -354,7 +447,7 @@ pub(crate) fn parse(urdf: &str, sidecar: Option<&str>) -> Result<Hand, HandError
             .unwrap_or_else(|| default_material.clone());
         links.push(LinkSpec {
             key: key_of(node),
-            shapes: shapes_of(node)?,
+            shapes: shapes_of(node, base)?,
             name,
             material,
         });
@@ -802,5 +895,210 @@ joints = [{ joint = "finger_1", ratio = 0.5 }]
         assert_eq!(hand.dofs()[0].closing, Closing::None);
         assert!((hand.dofs()[0].upper - 0.04).abs() < 1e-15);
         assert_eq!(*hand.approach(), Approach::default());
+    }
+
+    /// A fresh, empty folder for one test's files.
+    fn temp_dir(test: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("tg-urdf-{}-{test}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("meshes")).unwrap();
+        dir
+    }
+
+    /// The jaw finger box (18 x 22 x 54 mm, its base at z = 0) as an OFF file in
+    /// millimetres; the +x face is split into a fan around a centre vertex, so the mesh
+    /// has one vertex that is not a hull vertex.
+    const FINGER_OFF_MM: &str = "OFF
+9 9 0
+0 -11 0
+18 -11 0
+0 11 0
+18 11 0
+0 -11 54
+18 -11 54
+0 11 54
+18 11 54
+18 0 27
+4 0 2 3 1
+4 4 5 7 6
+4 0 1 5 4
+4 2 6 7 3
+4 0 4 6 2
+3 1 3 8
+3 3 7 8
+3 7 5 8
+3 5 1 8
+";
+
+    /// [`JAW_URDF`] with finger_2's box replaced by a mesh file, written into `dir`.
+    fn write_mesh_jaw(dir: &Path, filename: &str) -> PathBuf {
+        std::fs::write(dir.join("meshes/finger.off"), FINGER_OFF_MM).unwrap();
+        let urdf = JAW_URDF.replacen(
+            r#"<origin xyz="0.009 0 0.027"/>
+      <geometry><box size="0.018 0.022 0.054"/></geometry>"#,
+            &format!(
+                r#"<geometry><mesh filename="{filename}" scale="0.001 0.001 0.001"/></geometry>"#
+            ),
+            1,
+        );
+        assert_ne!(urdf, JAW_URDF);
+        let path = dir.join("jaw.urdf");
+        std::fs::write(&path, urdf).unwrap();
+        path
+    }
+
+    #[test]
+    fn mesh_collision_becomes_the_hull_of_the_scaled_file() {
+        let dir = temp_dir("hull");
+        for filename in ["package://jaw_pkg/meshes/finger.off", "meshes/finger.off"] {
+            let hand =
+                Hand::from_urdf_file(&write_mesh_jaw(&dir, filename), Some(JAW_SIDECAR)).unwrap();
+            let f2 = &hand.links()[hand.link_index("finger_2").unwrap()];
+            let Geometry::ConvexHull { points } = &f2.shapes[0].geometry else {
+                panic!("{:?}", f2.shapes[0].geometry);
+            };
+            // The face-centre vertex is inside the hull's face: only the 8 corners stay.
+            assert_eq!(points.len(), 8, "{points:?}");
+            for p in points {
+                assert!(
+                    (p.x.abs() < 1e-12 || (p.x - 0.018).abs() < 1e-12)
+                        && (p.y.abs() - 0.011).abs() < 1e-12
+                        && (p.z.abs() < 1e-12 || (p.z - 0.054).abs() < 1e-12),
+                    "{p:?}"
+                );
+            }
+            // Same box, in the palm frame, as the built-in's finger_2.
+            let builtin = Hand::parallel_jaw().unwrap();
+            let (a, b) = (
+                hand.forward(&[0.05]).unwrap(),
+                builtin.forward(&[0.05]).unwrap(),
+            );
+            let li = hand.link_index("finger_2").unwrap();
+            let lj = builtin.link_index("finger_2").unwrap();
+            let (ba, bb) = (
+                f2.shapes[0].aabb(&a[li].pose),
+                builtin.links()[lj].shapes[0].aabb(&b[lj].pose),
+            );
+            assert!((ba.0 - bb.0).norm() < 1e-9 && (ba.1 - bb.1).norm() < 1e-9);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_urdf_with_a_mesh_finger_grasps_a_box() {
+        use crate::grasp::{GraspConfig, GraspObject, GraspSim, GraspStatus};
+        use crate::mesh::TriMesh;
+        use crate::sample::Pose;
+
+        let dir = temp_dir("grasp");
+        let path = write_mesh_jaw(&dir, "package://jaw_pkg/meshes/finger.off");
+        let hand = Hand::from_urdf_file(&path, Some(JAW_SIDECAR)).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        let (f1, f2) = (
+            hand.link_index("finger_1").unwrap(),
+            hand.link_index("finger_2").unwrap(),
+        );
+        let sim = GraspSim::new(hand, GraspConfig::default()).unwrap();
+        // A 40 x 30 x 60 mm box, 30 mm ahead of the palm face.
+        let (lo, hi) = ([-0.02, -0.015, 0.03], [0.02, 0.015, 0.09]);
+        let v = |i: usize| {
+            Point3::new(
+                if i & 1 == 0 { lo[0] } else { hi[0] },
+                if i & 2 == 0 { lo[1] } else { hi[1] },
+                if i & 4 == 0 { lo[2] } else { hi[2] },
+            )
+        };
+        let mut triangles = Vec::new();
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
+            triangles.push([q[0], q[1], q[2]]);
+            triangles.push([q[0], q[2], q[3]]);
+        }
+        let mesh = TriMesh {
+            vertices: (0..8).map(v).collect(),
+            triangles,
+        };
+        let object = GraspObject::new(&mesh).unwrap();
+        let pose = Pose {
+            position: Point3::origin(),
+            orientation: UnitQuaternion::identity(),
+        };
+        let out = sim.simulate_at(&object, &pose, &[0.08]).unwrap();
+        assert_eq!(out.status, GraspStatus::Ok);
+        assert!(
+            (out.dofs[0] - 0.04).abs() < 0.5e-3,
+            "opening {}",
+            out.dofs[0]
+        );
+        for (link, side) in [(f1, 1.0), (f2, -1.0)] {
+            let cs: Vec<_> = out.contacts.iter().filter(|c| c.link == link).collect();
+            assert!(!cs.is_empty(), "no contact on link {link}: {out:?}");
+            for c in cs {
+                assert!((c.point.x - side * 0.02).abs() < 0.5e-3, "{c:?}");
+                assert!(c.normal.x * -side > 0.999, "{c:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn mesh_errors_name_the_element_and_the_file() {
+        let dir = temp_dir("errors");
+        let path = write_mesh_jaw(&dir, "meshes/missing.off");
+        let err = Hand::from_urdf_file(&path, None).unwrap_err();
+        let HandError::Invalid { key, message } = &err else {
+            panic!("{err:?}")
+        };
+        assert!(key.starts_with("<mesh>"), "{key}");
+        assert!(message.contains("meshes/missing.off"), "{message}");
+
+        // A flat mesh has no hull.
+        std::fs::write(
+            dir.join("meshes/flat.off"),
+            "OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n",
+        )
+        .unwrap();
+        let text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("missing.off", "flat.off");
+        std::fs::write(&path, text).unwrap();
+        let (k, m) = match Hand::from_urdf_file(&path, None) {
+            Err(HandError::Invalid { key, message }) => (key, message),
+            other => panic!("{other:?}"),
+        };
+        assert!(
+            k.starts_with("<mesh>") && m.contains("flat.off") && m.contains("volume"),
+            "{k}: {m}"
+        );
+
+        let text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace(r#"scale="0.001 0.001 0.001""#, r#"scale="0.001 -1 1""#);
+        std::fs::write(&path, text).unwrap();
+        let (_, m) = invalid_file(&path);
+        assert!(m.contains("positive"), "{m}");
+
+        // The inline reader refuses meshes and says which call reads them.
+        let (k, m) = invalid(&std::fs::read_to_string(&path).unwrap(), None);
+        assert!(
+            k.starts_with("<mesh>") && m.contains("from_urdf_file"),
+            "{k}: {m}"
+        );
+
+        let gone = Hand::from_urdf_file(&dir.join("nope.urdf"), None).unwrap_err();
+        assert!(gone.to_string().contains("nope.urdf"), "{gone}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn invalid_file(path: &Path) -> (String, String) {
+        match Hand::from_urdf_file(path, None) {
+            Err(HandError::Invalid { key, message }) => (key, message),
+            other => panic!("expected Invalid, got {other:?}"),
+        }
     }
 }

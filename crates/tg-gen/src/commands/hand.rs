@@ -17,15 +17,13 @@ pub fn load_hand(spec: &str, sidecar: Option<&Path>) -> anyhow::Result<Hand> {
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("urdf") => {
-            let urdf = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read hand {spec}"))?;
             let side = sidecar
                 .map(|p| {
                     std::fs::read_to_string(p)
                         .with_context(|| format!("cannot read sidecar {}", p.display()))
                 })
                 .transpose()?;
-            Hand::from_urdf_str(&urdf, side.as_deref())
+            Hand::from_urdf_file(path, side.as_deref())
                 .with_context(|| format!("invalid URDF hand {spec}"))
         }
         Some("toml") => {
