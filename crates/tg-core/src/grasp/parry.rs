@@ -67,6 +67,9 @@ pub(crate) fn hull_vertices(points: &[Point3<f64>]) -> Option<Vec<Point3<f64>>> 
 /// The object as parry sees it, built once per object.
 pub(super) struct ObjectShape {
     mesh: TriMesh,
+    /// Per parry triangle: its unit normal and plane offset (`None` if degenerate),
+    /// computed once so the searches' per-triangle bounds need no square root.
+    planes: Vec<Option<(Vector, f64)>>,
     /// Parry triangle index -> index in the caller's mesh (degenerate triangles are dropped).
     triangle_of: Vec<usize>,
     /// Every edge is shared by exactly two triangles, so "inside" is meaningful.
@@ -129,11 +132,26 @@ impl ObjectShape {
                 mesh.num_triangles()
             )));
         }
+        let planes = (0..count as u32)
+            .map(|id| {
+                let t = mesh.triangle(id);
+                (t.b - t.a)
+                    .cross(t.c - t.a)
+                    .try_normalize()
+                    .map(|n| (n, t.a.dot(n)))
+            })
+            .collect();
         Ok(Self {
             mesh,
+            planes,
             triangle_of,
             closed,
         })
+    }
+
+    /// The unit normal and plane offset of parry triangle `id`, if not degenerate.
+    fn plane(&self, id: u32) -> Option<(Vector, f64)> {
+        self.planes.get(id as usize).copied().flatten()
     }
 
     /// The caller's index of parry triangle `t`.
@@ -270,6 +288,11 @@ impl LinkShape {
     fn dyn_shape(&self) -> &dyn ParryShape {
         &*self.shape
     }
+
+    /// The separating-axis bounds of the shape at `pose`.
+    fn extents(&self, pose: &Pose, support: &dyn SupportMap, hint: Option<Vector>) -> Extents {
+        Extents::new(pose, support, self.shape.as_cuboid(), hint)
+    }
 }
 
 /// A parry query failed (an unsupported shape pair; not expected for our shapes).
@@ -337,7 +360,7 @@ pub(super) fn cast_linear(
             .map(|h| h.time_of_impact)
             .filter(|t| t.is_finite() && *t <= max_travel));
     };
-    let extents = Extents::new(&pose, support, None);
+    let extents = s.extents(&pose, support, None);
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let best = mesh.bvh().find_best(
@@ -348,7 +371,7 @@ pub(super) fn cast_linear(
                 return None;
             }
             let t = mesh.triangle(id);
-            if extents.entry_time_triangle(&t, support, &pose, vel, gap) >= best {
+            if extents.entry_time_triangle(&t, object.plane(id), support, &pose, vel, gap) >= best {
                 return None;
             }
             let options = ShapeCastOptions {
@@ -402,6 +425,9 @@ fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
 /// bound on their distance, and the shape's own axes make it tight for its faces, where
 /// the axis-aligned box of a rotated link is loose.
 struct Extents {
+    /// For a box: its centre and half-axis vectors, which give exact projections in a
+    /// few flops where a support query costs a virtual call and two rotations.
+    cuboid: Option<(Vector, [Vector; 3])>,
     axes: [Vector; 7],
     lo: [f64; 7],
     hi: [f64; 7],
@@ -413,8 +439,24 @@ impl Extents {
     /// The extents along the world and shape axes, and along `hint` (a unit vector, e.g.
     /// the last separating direction of this pair, which makes the bound nearly exact
     /// for a convex neighbourhood of the object) if given.
-    fn new(pose: &Pose, shape: &dyn SupportMap, hint: Option<Vector>) -> Self {
+    fn new(
+        pose: &Pose,
+        shape: &dyn SupportMap,
+        cuboid: Option<&Cuboid>,
+        hint: Option<Vector>,
+    ) -> Self {
         let r = pose.rotation;
+        let cuboid = cuboid.map(|c| {
+            let h = c.half_extents;
+            (
+                pose.translation,
+                [
+                    r * Vector::X * h.x,
+                    r * Vector::Y * h.y,
+                    r * Vector::Z * h.z,
+                ],
+            )
+        });
         let mut axes = [
             Vector::X,
             Vector::Y,
@@ -429,18 +471,33 @@ impl Extents {
             axes[6] = h;
             count = 7;
         }
-        let mut lo = [0.0; 7];
-        let mut hi = [0.0; 7];
-        for k in 0..count {
-            let u = axes[k];
-            hi[k] = shape.support_point(pose, u).dot(u);
-            lo[k] = shape.support_point(pose, -u).dot(u);
-        }
-        Self {
+        let mut out = Self {
+            cuboid,
             axes,
-            lo,
-            hi,
+            lo: [0.0; 7],
+            hi: [0.0; 7],
             count,
+        };
+        for k in 0..count {
+            let (lo, hi) = out.project(shape, pose, axes[k]);
+            out.lo[k] = lo;
+            out.hi[k] = hi;
+        }
+        out
+    }
+
+    /// The interval `(min, max)` of `x . u` over the shape (`shape` at `pose`).
+    fn project(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector) -> (f64, f64) {
+        match &self.cuboid {
+            Some((c, [a, b, e])) => {
+                let mid = c.dot(u);
+                let reach = a.dot(u).abs() + b.dot(u).abs() + e.dot(u).abs();
+                (mid - reach, mid + reach)
+            }
+            None => (
+                shape.support_point(pose, -u).dot(u),
+                shape.support_point(pose, u).dot(u),
+            ),
         }
     }
 
@@ -483,6 +540,7 @@ impl Extents {
     fn entry_time_triangle(
         &self,
         t: &Triangle,
+        plane: Option<(Vector, f64)>,
         support: &dyn SupportMap,
         pose: &Pose,
         vel: Vector,
@@ -492,11 +550,9 @@ impl Extents {
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
             (pa.min(pb).min(pc), pa.max(pb).max(pc))
         };
-        let normal = (t.b - t.a).cross(t.c - t.a).try_normalize().map(|n| {
-            let lo = support.support_point(pose, -n).dot(n);
-            let hi = support.support_point(pose, n).dot(n);
-            let plane = t.a.dot(n);
-            slab_window(lo - gap, hi + gap, vel.dot(n), plane, plane)
+        let normal = plane.map(|(n, offset)| {
+            let (lo, hi) = self.project(support, pose, n);
+            slab_window(lo - gap, hi + gap, vel.dot(n), offset, offset)
         });
         entry_time(
             (0..self.count)
@@ -515,6 +571,7 @@ impl Extents {
     fn gap_to_triangle(
         &self,
         t: &Triangle,
+        plane: Option<(Vector, f64)>,
         support: &dyn SupportMap,
         pose: &Pose,
         enough: f64,
@@ -530,18 +587,25 @@ impl Extents {
         if gap >= enough {
             return gap;
         }
-        // The normal axis costs two support queries, so it comes last.
-        if let Some(n) = (t.b - t.a).cross(t.c - t.a).try_normalize() {
-            let plane = t.a.dot(n);
-            gap = gap.max(support.support_point(pose, -n).dot(n) - plane);
-            if gap >= enough {
-                return gap;
+        // The normal axis can cost two support queries, so it comes last.
+        if let Some((n, offset)) = plane {
+            if self.cuboid.is_some() {
+                let (lo, hi) = self.project(support, pose, n);
+                gap = gap.max(lo - offset).max(offset - hi);
+            } else {
+                gap = gap.max(support.support_point(pose, -n).dot(n) - offset);
+                if gap >= enough {
+                    return gap;
+                }
+                gap = gap.max(offset - support.support_point(pose, n).dot(n));
             }
-            gap = gap.max(plane - support.support_point(pose, n).dot(n));
         }
         gap
     }
 }
+
+/// Above [`EXACT_BELOW`], [`distance_to_object`] is within this factor of the distance.
+const RELAX: f64 = 2.0;
 
 /// Below this distance (m) [`distance_to_object`] is exact.
 const EXACT_BELOW: f64 = 2e-3;
@@ -574,7 +638,7 @@ pub(super) fn distance_to_object(
             .map_err(|_| unsupported("distance"))?;
         return Ok((d.distance.min(cap), None));
     };
-    let extents = Extents::new(&pose, support, hint.map(to_vec));
+    let extents = s.extents(&pose, support, hint.map(to_vec));
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let closest = std::cell::Cell::new(None);
@@ -587,12 +651,14 @@ pub(super) fn distance_to_object(
             }
             let t = mesh.triangle(id);
             // relaxed(gap) >= best holds from this gap on.
-            let enough = if 0.5 * best > EXACT_BELOW {
-                0.5 * best
+            let enough = if best / RELAX > EXACT_BELOW {
+                best / RELAX
             } else {
                 best
             };
-            if relaxed(extents.gap_to_triangle(&t, support, &pose, enough)) >= best {
+            if relaxed(extents.gap_to_triangle(&t, object.plane(id), support, &pose, enough))
+                >= best
+            {
                 return None;
             }
             // GJK, not the dispatcher: its triangle-cuboid and cuboid-cuboid answers are
@@ -620,13 +686,13 @@ pub(super) fn distance_to_object(
     Ok(if found <= EXACT_BELOW {
         (found, witness)
     } else {
-        ((0.5 * found).max(EXACT_BELOW), witness)
+        ((found / RELAX).max(EXACT_BELOW), witness)
     })
 }
 
-/// A pruning bound relaxed by a factor of 2 above [`EXACT_BELOW`].
+/// A pruning bound relaxed by the factor [`RELAX`] above [`EXACT_BELOW`].
 fn relaxed(gap: f64) -> f64 {
-    if gap > EXACT_BELOW { 2.0 * gap } else { gap }
+    if gap > EXACT_BELOW { RELAX * gap } else { gap }
 }
 
 /// The distance between two link shapes (0 when they touch or overlap), by GJK.
@@ -738,7 +804,7 @@ pub(super) fn manifold_contacts(
     let Some(support) = shape.as_support_map() else {
         return Err(unsupported("contact manifolds of a non-convex link shape"));
     };
-    let extents = Extents::new(&pose, support, None);
+    let extents = s.extents(&pose, support, None);
     let mesh = &object.mesh;
     let aabb = shape.compute_aabb(&pose).loosened(prediction);
     let pos12 = pose.inverse();
@@ -747,7 +813,7 @@ pub(super) fn manifold_contacts(
             continue;
         }
         let t = mesh.triangle(id);
-        if extents.gap_to_triangle(&t, support, &pose, prediction) >= prediction {
+        if extents.gap_to_triangle(&t, object.plane(id), support, &pose, prediction) >= prediction {
             continue;
         }
         // A fresh manifold each time: reusing one would make results history-dependent.
