@@ -478,8 +478,8 @@ impl Extents {
             hi: [0.0; 7],
             count,
         };
-        for k in 0..count {
-            let (lo, hi) = out.project(shape, pose, axes[k]);
+        for (k, &u) in axes.iter().enumerate().take(count) {
+            let (lo, hi) = out.project(shape, pose, u);
             out.lo[k] = lo;
             out.hi[k] = hi;
         }
