@@ -651,50 +651,12 @@ mod scipy_real_grasps {
     use super::*;
     use crate::grasp::GraspConfig;
     use crate::hand::Hand;
-    use crate::lp::LpOutcome;
     use crate::metrics::epsilon_of_wrenches;
+    use crate::metrics::scipy_check::{number, same, same_lp, v3};
     use crate::wrench::{ContactFrame, FrictionModel, edge_wrenches};
     use serde_json::{Value, json};
 
     const OBJECTS: [&str; 5] = ["chess_pawn", "mug", "hammer", "kitchen_knife", "wine_glass"];
-
-    fn v3(v: &Vector3<f64>) -> Value {
-        json!([v.x, v.y, v.z])
-    }
-
-    fn number(v: &Value) -> f64 {
-        match v {
-            Value::String(s) if s == "inf" => f64::INFINITY,
-            Value::String(s) if s == "-inf" => f64::NEG_INFINITY,
-            other => other.as_f64().unwrap_or(f64::NAN),
-        }
-    }
-
-    fn same(a: f64, b: f64, floor: f64) -> bool {
-        if a.is_infinite() || b.is_infinite() {
-            return a == b;
-        }
-        (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(floor)
-    }
-
-    fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
-        let value = number(&theirs[0]);
-        let status = theirs[1].as_str().unwrap_or("?");
-        let status_ok = match status {
-            "optimal" => ours.status.is_solved(),
-            "infeasible" => ours.status == LpStatus::Infeasible,
-            "unbounded" => ours.status == LpStatus::Unbounded,
-            _ => false,
-        };
-        if status_ok && same(ours.value, value, 1e-3) {
-            Ok(())
-        } else {
-            Err(format!(
-                "ours {} {:?}, scipy {value} {status}",
-                ours.value, ours.status
-            ))
-        }
-    }
 
     #[test]
     fn scipy_agrees_on_real_grasps() {

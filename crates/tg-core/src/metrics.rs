@@ -710,7 +710,7 @@ mod tests {
 /// The independent check against scipy (qhull + HiGHS), run when `TGRASP_PYTHON` names
 /// a Python with numpy and scipy; the script is `tests/scipy_check.py`.
 #[cfg(test)]
-mod scipy_check {
+pub(crate) mod scipy_check {
     use super::*;
     use crate::lp::{LpOutcome, Physics, UseLocation, e_h, e_i, u_tau};
     use crate::wrench::{ContactFrame, FrictionModel};
@@ -830,11 +830,11 @@ mod scipy_check {
         }
     }
 
-    fn v3(v: &Vector3<f64>) -> Value {
+    pub(crate) fn v3(v: &Vector3<f64>) -> Value {
         json!([v.x, v.y, v.z])
     }
 
-    fn number(v: &Value) -> f64 {
+    pub(crate) fn number(v: &Value) -> f64 {
         match v {
             Value::String(s) if s == "inf" => f64::INFINITY,
             Value::String(s) if s == "-inf" => f64::NEG_INFINITY,
@@ -842,14 +842,14 @@ mod scipy_check {
         }
     }
 
-    fn same(a: f64, b: f64, floor: f64) -> bool {
+    pub(crate) fn same(a: f64, b: f64, floor: f64) -> bool {
         if a.is_infinite() || b.is_infinite() {
             return a == b;
         }
         (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(floor)
     }
 
-    fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
+    pub(crate) fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
         let value = number(&theirs[0]);
         let status = theirs[1].as_str().unwrap_or("?");
         let status_ok = match status {

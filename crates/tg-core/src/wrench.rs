@@ -224,75 +224,6 @@ pub fn edge_wrenches(
     })
 }
 
-/// Materials of GraspIt!'s static friction table (fact sheet section 5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Material {
-    /// No friction at all.
-    Frictionless,
-    /// Glass.
-    Glass,
-    /// Metal (the thesis' fingers).
-    Metal,
-    /// Plastic (the thesis' objects).
-    Plastic,
-    /// Wood.
-    Wood,
-    /// Rubber.
-    Rubber,
-    /// Stone.
-    Stone,
-}
-
-impl Material {
-    fn index(self) -> usize {
-        match self {
-            Self::Frictionless => 0,
-            Self::Glass => 1,
-            Self::Metal => 2,
-            Self::Plastic => 3,
-            Self::Wood => 4,
-            Self::Rubber => 5,
-            Self::Stone => 6,
-        }
-    }
-}
-
-/// A symmetric static friction table between materials.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct FrictionTable {
-    /// `mu[a][b]`, indexed in the order of [`Material`]'s variants.
-    pub mu: [[f64; 7]; 7],
-}
-
-impl Default for FrictionTable {
-    /// GraspIt!'s `World::setDefaults` static table (fact sheet section 5).
-    fn default() -> Self {
-        Self {
-            mu: [
-                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                [0.0, 0.2, 0.2, 0.2, 0.3, 1.0, 0.3],
-                [0.0, 0.2, 0.2, 0.2, 0.3, 1.0, 0.4],
-                [0.0, 0.2, 0.2, 0.3, 0.4, 1.0, 0.4],
-                [0.0, 0.3, 0.3, 0.4, 0.4, 1.0, 0.6],
-                [0.0, 1.0, 1.0, 1.0, 1.0, 2.0, 1.5],
-                [0.0, 0.3, 0.4, 0.4, 0.6, 1.5, 0.7],
-            ],
-        }
-    }
-}
-
-impl FrictionTable {
-    /// The static friction coefficient between two materials.
-    pub fn mu(&self, a: Material, b: Material) -> f64 {
-        self.mu
-            .get(a.index())
-            .and_then(|row| row.get(b.index()))
-            .copied()
-            .unwrap_or(0.0)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -375,15 +306,8 @@ mod tests {
     }
 
     #[test]
-    fn friction_table_is_graspit_and_symmetric() {
-        let t = FrictionTable::default();
-        assert_eq!(t.mu(Material::Metal, Material::Plastic), 0.2);
-        assert_eq!(t.mu(Material::Rubber, Material::Rubber), 2.0);
-        for a in 0..7 {
-            for b in 0..7 {
-                assert_eq!(t.mu[a][b], t.mu[b][a]);
-            }
-        }
+    fn friction_model_names() {
+        // The material table lives in `grasp::FrictionTable`; here only the cone model.
         let json = serde_json::to_string(&FrictionModel::Pyramid8).unwrap();
         assert_eq!(json, "\"pyramid8\"");
         let back: FrictionModel = serde_json::from_str("\"cone\"").unwrap();
