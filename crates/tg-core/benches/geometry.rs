@@ -3,64 +3,19 @@
 //! Groups: `sampling` (surface sampling and the pregrasp maps). Each group lives
 //! in its own function so more groups can be added beside it.
 
-use std::f64::consts::{PI, TAU};
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Point3, Vector3};
-use tg_core::TriMesh;
 use tg_core::sample::{Parameterisation, PregraspMapper, SurfaceSampler};
 use tg_core::stream::{Stream, stream_key};
 
 // ---------------------------------------------------------------- sampling
 
-/// A UV sphere of radius 0.1 m with `slices * 2 * (stacks - 1)` triangles of
-/// widely varying areas (slivers at the poles, wide ones at the equator).
-fn uv_sphere(stacks: u32, slices: u32) -> TriMesh {
-    let r = 0.1;
-    let mut vertices = vec![Point3::new(0.0, 0.0, r)];
-    for i in 1..stacks {
-        let theta = PI * f64::from(i) / f64::from(stacks);
-        for j in 0..slices {
-            let phi = TAU * f64::from(j) / f64::from(slices);
-            vertices.push(Point3::from(
-                Vector3::new(
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                ) * r,
-            ));
-        }
-    }
-    vertices.push(Point3::new(0.0, 0.0, -r));
-    let south = vertices.len() as u32 - 1;
-    let ring = |i: u32, j: u32| 1 + (i - 1) * slices + j % slices;
-    let mut triangles = Vec::new();
-    for j in 0..slices {
-        triangles.push([0, ring(1, j), ring(1, j + 1)]);
-        triangles.push([south, ring(stacks - 1, j + 1), ring(stacks - 1, j)]);
-    }
-    for i in 1..stacks - 1 {
-        for j in 0..slices {
-            let (a, b, c, d) = (
-                ring(i, j),
-                ring(i, j + 1),
-                ring(i + 1, j),
-                ring(i + 1, j + 1),
-            );
-            triangles.push([a, c, d]);
-            triangles.push([a, d, b]);
-        }
-    }
-    TriMesh {
-        vertices,
-        triangles,
-    }
-}
-
 /// Surface sampling on a ~100k-triangle mesh, and the two pregrasp maps.
 fn sampling_benches(c: &mut Criterion) {
-    let mesh = uv_sphere(158, 320); // 100 480 triangles
+    // 100 480 triangles of widely varying areas (slivers at the poles).
+    let mesh = tg_core::objects::uv_sphere(Point3::origin(), 0.1, 320, 158);
     let sampler = SurfaceSampler::new(&mesh).expect("valid benchmark mesh");
     let n = 1_000_000usize;
     let mut stream = Stream::new(1, 2, 3);

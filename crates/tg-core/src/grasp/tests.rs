@@ -40,47 +40,6 @@ fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> TriMesh {
     }
 }
 
-/// A UV sphere: `nlat` bands (even, so the equator is a vertex ring), `naz` segments with
-/// a vertex at azimuth 0; poles are single vertices.
-fn uv_sphere(c: [f64; 3], r: f64, naz: u32, nlat: u32) -> TriMesh {
-    let mut vertices = vec![Point3::new(c[0], c[1], c[2] + r)];
-    for i in 1..nlat {
-        let th = PI * f64::from(i) / f64::from(nlat);
-        for k in 0..naz {
-            let ph = 2.0 * PI * f64::from(k) / f64::from(naz);
-            vertices.push(Point3::new(
-                c[0] + r * th.sin() * ph.cos(),
-                c[1] + r * th.sin() * ph.sin(),
-                c[2] + r * th.cos(),
-            ));
-        }
-    }
-    vertices.push(Point3::new(c[0], c[1], c[2] - r));
-    let south = vertices.len() as u32 - 1;
-    let ring = |i: u32, k: u32| 1 + (i - 1) * naz + (k % naz);
-    let mut triangles = Vec::new();
-    for k in 0..naz {
-        triangles.push([0, ring(1, k), ring(1, k + 1)]);
-        triangles.push([south, ring(nlat - 1, k + 1), ring(nlat - 1, k)]);
-    }
-    for i in 1..nlat - 1 {
-        for k in 0..naz {
-            let (a, b, c2, d) = (
-                ring(i, k),
-                ring(i, k + 1),
-                ring(i + 1, k),
-                ring(i + 1, k + 1),
-            );
-            triangles.push([a, c2, d]);
-            triangles.push([a, d, b]);
-        }
-    }
-    TriMesh {
-        vertices,
-        triangles,
-    }
-}
-
 /// A closed cylinder of radius `r` along z from `z0` to `z1` about (cx, cy), `n` segments
 /// with a vertex column at azimuth 0.
 fn z_cylinder(cx: f64, cy: f64, r: f64, z0: f64, z1: f64, n: u32) -> TriMesh {
@@ -1182,3 +1141,8 @@ proptest! {
 }
 
 // ------------------------------------------------------------------ performance note
+
+/// The shared analytic sphere, centre as an array.
+fn uv_sphere(c: [f64; 3], r: f64, naz: u32, nlat: u32) -> TriMesh {
+    crate::objects::uv_sphere(Point3::from(c), r, naz, nlat)
+}

@@ -37,6 +37,8 @@ mod tests;
 
 pub use build::Built;
 
+use nalgebra::Point3;
+
 use crate::mesh::TriMesh;
 
 /// Which learning set an object is suggested for (disjoint objects, thesis 6.3).
@@ -252,5 +254,53 @@ fn build_as(name: &str, fuse: bool) -> Option<Built> {
         "ice_cream_cone" => misc::ice_cream_cone(),
         "ice_cream_double" => misc::ice_cream_double(),
         _ => None,
+    }
+}
+
+/// A closed UV sphere (metres), wound outward: an analytic shape for tests and benchmarks.
+///
+/// `rings` latitude bands (at least 2; even puts a vertex ring on the equator) and
+/// `segments` azimuth steps (at least 3, a vertex at azimuth 0); the poles are single
+/// vertices, the north pole first and the south pole last. It has
+/// `2 * segments * (rings - 1)` triangles.
+pub fn uv_sphere(centre: Point3<f64>, radius: f64, segments: u32, rings: u32) -> TriMesh {
+    use std::f64::consts::PI;
+    let (naz, nlat) = (segments.max(3), rings.max(2));
+    let c = centre;
+    let mut vertices = vec![Point3::new(c.x, c.y, c.z + radius)];
+    for i in 1..nlat {
+        let th = PI * f64::from(i) / f64::from(nlat);
+        for k in 0..naz {
+            let ph = 2.0 * PI * f64::from(k) / f64::from(naz);
+            vertices.push(Point3::new(
+                c.x + radius * th.sin() * ph.cos(),
+                c.y + radius * th.sin() * ph.sin(),
+                c.z + radius * th.cos(),
+            ));
+        }
+    }
+    vertices.push(Point3::new(c.x, c.y, c.z - radius));
+    let south = vertices.len() as u32 - 1;
+    let ring = |i: u32, k: u32| 1 + (i - 1) * naz + (k % naz);
+    let mut triangles = Vec::with_capacity(2 * (naz * (nlat - 1)) as usize);
+    for k in 0..naz {
+        triangles.push([0, ring(1, k), ring(1, k + 1)]);
+        triangles.push([south, ring(nlat - 1, k + 1), ring(nlat - 1, k)]);
+    }
+    for i in 1..nlat - 1 {
+        for k in 0..naz {
+            let (a, b, c2, d) = (
+                ring(i, k),
+                ring(i, k + 1),
+                ring(i + 1, k),
+                ring(i + 1, k + 1),
+            );
+            triangles.push([a, c2, d]);
+            triangles.push([a, d, b]);
+        }
+    }
+    TriMesh {
+        vertices,
+        triangles,
     }
 }
