@@ -229,6 +229,41 @@ pub struct SampleRecord {
     pub uses: Vec<UseRecord>,
 }
 
+/// Wall-clock seconds spent in each stage of the evaluation, summed over samples
+/// (for benchmarks; the records never depend on it).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct StageTimes {
+    /// The grasp policy (approach and close, contacts).
+    pub simulate_s: f64,
+    /// epsilon of grasps found not force closure (only the closure LP ran).
+    pub force_closure_s: f64,
+    /// epsilon of force-closure grasps (closure LP plus the hull).
+    pub epsilon_s: f64,
+    /// The six E_h LPs.
+    pub e_h_s: f64,
+    /// Use locations: E_i, U_tau, delta, U_g and the task scores.
+    pub uses_s: f64,
+}
+
+impl StageTimes {
+    /// Adds `other` stage by stage.
+    pub fn add(&mut self, other: &Self) {
+        self.simulate_s += other.simulate_s;
+        self.force_closure_s += other.force_closure_s;
+        self.epsilon_s += other.epsilon_s;
+        self.e_h_s += other.e_h_s;
+        self.uses_s += other.uses_s;
+    }
+}
+
+/// Seconds since `t`, and `t` moved to now.
+fn lap(t: &mut std::time::Instant) -> f64 {
+    let now = std::time::Instant::now();
+    let s = now.duration_since(*t).as_secs_f64();
+    *t = now;
+    s
+}
+
 /// Everything one object's evaluations share, built once per object.
 pub struct Evaluator {
     mesh: Mesh,
@@ -334,7 +369,18 @@ impl Evaluator {
 
     /// Simulates `pregrasp` and computes its use-independent metrics (steps 1-4 above).
     pub fn evaluate_grasp(&self, pregrasp: &Pregrasp) -> Result<GraspRecord, EvalError> {
+        self.evaluate_grasp_timed(pregrasp, &mut StageTimes::default())
+    }
+
+    /// [`Evaluator::evaluate_grasp`], adding the time of each stage to `times`.
+    pub fn evaluate_grasp_timed(
+        &self,
+        pregrasp: &Pregrasp,
+        times: &mut StageTimes,
+    ) -> Result<GraspRecord, EvalError> {
+        let mut t = std::time::Instant::now();
         let outcome = self.sim.simulate(&self.object, pregrasp)?;
+        times.simulate_s += lap(&mut t);
         let com = self.mass.center_of_mass;
         let points = contact_points(&outcome.contacts);
         let eps = epsilon(
@@ -345,6 +391,11 @@ impl Evaluator {
             &self.config.lp,
         )?;
         let force_closure = eps.status == EpsilonStatus::ForceClosure;
+        if force_closure {
+            times.epsilon_s += lap(&mut t);
+        } else {
+            times.force_closure_s += lap(&mut t);
+        }
         let e_h = if force_closure {
             let out = e_h(
                 &points,
@@ -359,6 +410,7 @@ impl Evaluator {
         } else {
             None
         };
+        times.e_h_s += lap(&mut t);
         let palm = outcome.palm_pose;
         // thesis 5.3.3.1: the wrist axis is the approach axis through the palm origin.
         let inertia = rotational_inertia(
@@ -459,10 +511,20 @@ impl Evaluator {
     /// One sample from `stream` (layout in the module docs): the grasp and, when viable,
     /// its K use records.
     pub fn evaluate_stream(&self, stream: &mut Stream) -> Result<SampleRecord, EvalError> {
+        self.evaluate_stream_timed(stream, &mut StageTimes::default())
+    }
+
+    /// [`Evaluator::evaluate_stream`], adding the time of each stage to `times`.
+    pub fn evaluate_stream_timed(
+        &self,
+        stream: &mut Stream,
+        times: &mut StageTimes,
+    ) -> Result<SampleRecord, EvalError> {
         let x = stream.unit_point::<6>();
         let pregrasp = self.pregrasps.map(self.config.param, &x);
-        let grasp = self.evaluate_grasp(&pregrasp)?;
+        let grasp = self.evaluate_grasp_timed(&pregrasp, times)?;
         let mut uses = Vec::new();
+        let mut t = std::time::Instant::now();
         if grasp.viable {
             for k in 0..self.config.uses_per_grasp {
                 let [a, b] = stream.unit_point::<2>();
@@ -470,6 +532,7 @@ impl Evaluator {
                     uses.push(self.evaluate_use(&grasp, &at, k)?);
                 }
             }
+            times.uses_s += lap(&mut t);
         }
         Ok(SampleRecord {
             index: stream.sample_index(),
@@ -481,8 +544,29 @@ impl Evaluator {
     /// Sample `index` of this object in the run seeded `run_seed`
     /// (stream `(run_seed, object_id, index)`).
     pub fn evaluate_sample(&self, run_seed: u64, index: u64) -> Result<SampleRecord, EvalError> {
+        self.evaluate_sample_timed(run_seed, index, &mut StageTimes::default())
+    }
+
+    /// [`Evaluator::evaluate_sample`], adding the time of each stage to `times`.
+    pub fn evaluate_sample_timed(
+        &self,
+        run_seed: u64,
+        index: u64,
+        times: &mut StageTimes,
+    ) -> Result<SampleRecord, EvalError> {
         let mut stream = Stream::new(run_seed, self.object_id, index);
-        self.evaluate_stream(&mut stream)
+        self.evaluate_stream_timed(&mut stream, times)
+    }
+
+    /// The point of `[0, 1]^6` sample `index` maps to its pregrasp (stream layout above).
+    pub fn sample_point(&self, run_seed: u64, index: u64) -> [f64; 6] {
+        Stream::new(run_seed, self.object_id, index).unit_point::<6>()
+    }
+
+    /// Uses `material` as the object's material in the friction table (default plastic).
+    pub fn with_object_material(mut self, material: &str) -> Self {
+        self.object = self.object.with_material(material);
+        self
     }
 }
 

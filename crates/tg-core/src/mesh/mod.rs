@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector3};
 
+pub use obj::write_obj;
 pub use off::write_off;
 pub use repair::RepairReport;
 

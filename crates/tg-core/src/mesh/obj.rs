@@ -11,7 +11,21 @@
 //! it is checked once the whole file is read.
 
 use super::off::{Lines, push_face, push_position, strip_comment, utf8_text};
-use super::{Location, ParseError, PolygonSoup};
+use super::{Location, ParseError, PolygonSoup, TriMesh};
+
+/// The mesh as Wavefront OBJ text (`v` and 1-based `f` lines), which every mesh tool reads.
+pub fn write_obj(tri: &TriMesh) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(tri.vertices.len() * 64 + tri.triangles.len() * 24);
+    // Writing into a String cannot fail, so the fmt::Results carry nothing.
+    for v in &tri.vertices {
+        let _ = writeln!(s, "v {} {} {}", v.x, v.y, v.z);
+    }
+    for t in &tri.triangles {
+        let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    s
+}
 
 pub(crate) fn parse(bytes: &[u8]) -> Result<PolygonSoup, ParseError> {
     let text = utf8_text(bytes, 0)?;
@@ -202,6 +216,21 @@ mod tests {
         let e = err_at("v 0 0 0\nv 1 0 0\nf 1 2 9\nv 0 1 0\nf 1 2 3\n");
         assert_eq!(e.location, Location::Line(3), "{e}");
         assert!(e.message.contains("vertex 9"), "{e}");
+    }
+
+    #[test]
+    fn written_obj_parses_back_to_the_same_mesh() {
+        let tri = crate::objects::uv_sphere(nalgebra::Point3::new(0.1, -0.2, 0.3), 0.05, 12, 6);
+        let soup = parse(write_obj(&tri).as_bytes()).unwrap();
+        assert_eq!(soup.positions.len(), tri.vertices.len());
+        for (a, b) in soup.positions.iter().zip(&tri.vertices) {
+            assert_eq!(*a, [b.x, b.y, b.z]);
+        }
+        let faces = faces(&soup);
+        assert_eq!(faces.len(), tri.triangles.len());
+        for (f, t) in faces.iter().zip(&tri.triangles) {
+            assert_eq!(f.as_slice(), t.as_slice());
+        }
     }
 
     #[test]
