@@ -36,7 +36,7 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 py="$venv/bin/python"
-if ! "$py" -c 'import numpy, scipy, trimesh, pytest, maturin' >/dev/null 2>&1 || ! [ -x "$venv/bin/ruff" ]; then
+if ! "$py" -c 'import numpy, scipy, trimesh, pytest, maturin, mcap, mcap_protobuf' >/dev/null 2>&1 || ! [ -x "$venv/bin/ruff" ]; then
   say "pip install test requirements"
   "$py" -m pip install -q --upgrade pip
   "$py" -m pip install -q -r "$root/scripts/requirements-test.txt"

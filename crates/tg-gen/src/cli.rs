@@ -24,6 +24,21 @@ pub enum Command {
     Hand(HandArgs),
     /// Map a point of [0,1]^6 to a pregrasp, run the grasp policy, print the contacts.
     Grasp(GraspArgs),
+    /// Generate data: a process pool with a watchdog writing MCAP shards (the main job).
+    Generate(GenerateArgs),
+    /// Merge a run's shards into one file per object, in sample-index order.
+    Merge(MergeArgs),
+    /// Summarise shards: record counts, viable fraction, statuses, schemas, damage.
+    Inspect(InspectArgs),
+    /// The top-K (grasp, use) pairs of a task per object (thesis 6.2, direct optimisation).
+    Best(BestArgs),
+    /// Export a run to another dataset format.
+    Export(ExportArgs),
+    /// Measure throughput on a fixed workload (the thesis' round 2 as the yardstick).
+    Bench(BenchArgs),
+    /// A worker process of `generate` (started by the supervisor, not by hand).
+    #[command(hide = true)]
+    Worker(WorkerArgs),
 }
 
 /// How to scale a mesh from file units to metres.
@@ -112,4 +127,122 @@ pub struct GraspArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Arguments of `tg-gen generate`.
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// TOML configuration (default: the thesis' second round on the built-in objects).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder (default `tgrasp-data`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker processes (default: one per core).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Samples (pregrasps) per object.
+    #[arg(long)]
+    pub samples: Option<u64>,
+    /// Time budget in seconds; with it, `--samples 0` runs until the time is up.
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Run seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Objects, comma separated: mesh files, `builtin:NAME` or `builtin:*`.
+    #[arg(long)]
+    pub objects: Option<String>,
+    /// Continue the run in this folder (stopped, killed or with a larger --samples).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Print the manifest as JSON at the end (and no progress bars).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Output folder (default DIR/merged).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// A shard (.mcap) or a run folder.
+    pub path: PathBuf,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen best`.
+#[derive(Debug, Args)]
+pub struct BestArgs {
+    /// The run folder (its merged files if present, else its shards).
+    pub dir: PathBuf,
+    /// `pick`, `cut`, `beat` or a user task of the run's config.
+    #[arg(long)]
+    pub task: String,
+    /// Threshold mode of Table 6.2: `default`, `no_robustness`, `extra_robustness`.
+    #[arg(long, default_value = "default")]
+    pub mode: String,
+    /// How many pairs per object.
+    #[arg(short = 'k', long = "top", default_value_t = 1)]
+    pub k: usize,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Target format: `graspgen`.
+    #[arg(long, default_value = "graspgen")]
+    pub format: String,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Samples per object of the fixed workload.
+    #[arg(long, default_value_t = 300)]
+    pub samples: u64,
+    /// Scratch folder (default: a fresh folder under the system temp dir).
+    #[arg(long)]
+    pub scratch: Option<PathBuf>,
+    /// TOML configuration to measure instead of the thesis' round 2 defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of the hidden `tg-gen worker`.
+#[derive(Debug, Args)]
+pub struct WorkerArgs {
+    /// The run folder.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Threads of the worker's pool.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
 }

@@ -1,8 +1,4 @@
-//! `tg-gen`: the tgrasp command line (inspection of meshes and built-in objects
-//! now; generation, merging and benchmarks as they land).
-
-mod cli;
-mod commands;
+//! `tg-gen`: the tgrasp command line (generation, inspection, merging, benchmarks).
 
 use clap::Parser;
 
@@ -14,8 +10,8 @@ fn main() -> std::process::ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = cli::Cli::parse();
-    match commands::run(cli) {
+    let cli = tg_gen::cli::Cli::parse();
+    match tg_gen::commands::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");

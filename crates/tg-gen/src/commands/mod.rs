@@ -1,9 +1,17 @@
 //! The subcommands' implementations.
 
-mod grasp;
-mod hand;
-mod mesh;
-mod objects;
+pub mod bench;
+pub mod best;
+pub mod export;
+pub mod generate;
+pub mod grasp;
+pub mod hand;
+pub mod inspect;
+pub mod merge;
+pub mod mesh;
+pub mod objects;
+
+pub use hand::load_hand;
 
 use crate::cli::{Cli, Command};
 
@@ -14,5 +22,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Objects(args) => objects::run(&args),
         Command::Hand(args) => hand::run(&args),
         Command::Grasp(args) => grasp::run(&args),
+        Command::Generate(args) => generate::run(&args),
+        Command::Worker(args) => crate::worker::run(&args.run, args.threads),
+        Command::Merge(args) => merge::run(&args),
+        Command::Inspect(args) => inspect::run(&args),
+        Command::Best(args) => best::run(&args),
+        Command::Export(args) => export::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }
