@@ -20,6 +20,38 @@
 //! For the exact cone ([`FrictionModel::Cone`]) contact `i` gets `(f_n, f_u, f_v)` with
 //! `|(f_u, f_v)| <= mu f_n` as a second-order cone.
 //!
+//! **clarabel solves the LP dual of that program**, which has the same optimum and
+//! gives the contact forces as its multipliers. Write the primal as
+//!
+//! ```text
+//! (P)  min q^T x   s.t.  M x = r,  N x <= tau 1,  x in C
+//! ```
+//!
+//! with x the contact variables and the w_l, M their (torque-scaled) wrenches,
+//! r = -sum W-bar, N x the normal force of every capped contact and C the product of
+//! the half-lines (edge weights, w_l) and the friction cones. Its Lagrange dual is
+//!
+//! ```text
+//! (D)  max r^T y - tau 1^T u   s.t.  q - M^T y + N^T u in C*,  u >= 0
+//! ```
+//!
+//! with C* = C for the half-lines and, for a cone contact,
+//! C* = {(a, b, c): |(b, c)| <= a / mu}. Both are linear (or second-order cone)
+//! programs over closed convex cones; for our three instances (D) is always feasible
+//! (E_h, E_i: q >= 0, so y = 0, u = 0; U_tau: y = -s W_1 with s |W_1|^2 >= 1 and u
+//! large), so by strong duality either both are solvable with equal optima, or (D)
+//! is unbounded and (P) infeasible. clarabel returns with (D)'s solution its dual
+//! multipliers z >= 0 of the rows of (D), which satisfy exactly the constraints of (P)
+//! (`M x = r`, `N x + slack = tau`, x in C): they are the optimal x of (P)
+//! (for a cone contact `x = D z`, D = diag(1/mu, 1, 1), see the assembly). The
+//! value is read off x as before and the equilibrium is checked in our units.
+//! Why: (D) has 6 (+ one per capped contact) variables and one row per edge weight,
+//! where (P) has a variable *and* a row per edge weight plus 6 equality rows, so
+//! clarabel's KKT system is about half the size (measured: the LPs 1.9x to 2.1x
+//! faster, see `benches/metrics.rs`). A general objective can make (D) infeasible;
+//! then (P) is unbounded or infeasible, which one the same matrices decide with a
+//! zero objective in (P) ([`AssembledLp::solve`]).
+//!
 //! Units: forces N, torques N m about the centre of mass, object frame. The torque
 //! rows of the equilibrium are divided internally by a length (the largest contact
 //! distance from the centre of mass) for conditioning; that does not change the
@@ -32,7 +64,7 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
-    SupportedConeT, ZeroConeT,
+    SupportedConeT,
 };
 use nalgebra::{Point3, Vector3};
 
@@ -85,12 +117,16 @@ impl LpSettings {
             verbose: false,
             max_iter: self.max_iter,
             time_limit,
+            // Data updates (the six E_h problems share the matrix) need the original rows.
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
             tol_feas: tol,
             tol_gap_abs: tol,
             tol_gap_rel: tol,
-            // update_b (the six E_h problems share A) needs the original row structure.
-            presolve_enable: false,
-            input_sparse_dropzeros: false,
+            // Iterative refinement of every KKT solve cost 40% of the time of these
+            // tiny, well-scaled problems and changed no value beyond 1e-8 relative
+            // (measured on the bench's grasps and the scipy check's random contact sets).
+            iterative_refinement_enable: false,
             max_threads: 1,
             ..DefaultSettings::<f64>::default()
         }
@@ -399,7 +435,11 @@ impl GraspLp {
 }
 
 /// An assembled grasp LP: the matrices and the clarabel solver, ready to solve for
-/// any fixed wrench (only `b` changes, thesis E_h's six gravity directions).
+/// any fixed wrench (only the fixed wrench changes between thesis E_h's six gravity
+/// directions, so the factorisation structure is reused).
+///
+/// clarabel is given the LP dual of the thesis' program (see [`dual_rows`]); the
+/// contact forces are its dual variables.
 pub struct AssembledLp {
     frames: Vec<ContactFrame>,
     com: Point3<f64>,
@@ -410,8 +450,15 @@ pub struct AssembledLp {
     variable_coeffs: Vec<f64>,
     length_scale: f64,
     fixed: Wrench,
-    b: Vec<f64>,
+    /// Primal variables (contact variables, then the variable-wrench weights).
     n: usize,
+    /// The dual's objective: `[W-bar (torque scaled); tau_N per capped contact]`.
+    q_dual: Vec<f64>,
+    /// The dual's right-hand side: the primal objective, row by row.
+    b_dual: Vec<f64>,
+    /// Row of the dual's constraint whose multiplier is primal variable k, and the
+    /// factor that turns the multiplier into the variable.
+    x_of_z: Vec<(usize, f64)>,
     solver: Option<DefaultSolver<f64>>,
 }
 
@@ -420,7 +467,7 @@ impl std::fmt::Debug for AssembledLp {
         f.debug_struct("AssembledLp")
             .field("contacts", &self.frames.len())
             .field("variables", &self.n)
-            .field("rows", &self.b.len())
+            .field("dual_rows", &self.b_dual.len())
             .field("fixed", &self.fixed)
             .finish_non_exhaustive()
     }
@@ -448,125 +495,125 @@ impl AssembledLp {
             .map(|f| (f.point - lp.com).norm())
             .fold(0.0, f64::max)
             .max(1e-9);
-
-        // Columns: the wrench (torque scaled by 1 / length_scale) each variable makes.
-        let mut columns: Vec<Wrench> = Vec::new();
-        for (f, v) in lp.frames.iter().zip(&vars) {
-            let at = |force: Vector3<f64>| wrench_at(&f.point, &force, &lp.com, length_scale);
-            match v {
-                ContactVars::Frictionless => columns.push(at(f.normal)),
-                ContactVars::Pyramid => {
-                    columns.extend((0..PYRAMID_EDGES).map(|j| at(f.edge_force(j))));
-                }
-                ContactVars::Cone => {
-                    columns.push(at(f.normal));
-                    columns.push(at(f.u));
-                    columns.push(at(f.v));
-                }
-            }
-        }
-        let n_contact = columns.len();
-        columns.extend(lp.variable.iter().map(|w| scale_torque(w, length_scale)));
-        let n = columns.len();
-
-        let (sense, sign) = match lp.objective.sense {
-            Sense::Minimize => (Sense::Minimize, 1.0),
-            Sense::Maximize => (Sense::Maximize, -1.0),
+        let sign = match lp.objective.sense {
+            Sense::Minimize => 1.0,
+            Sense::Maximize => -1.0,
         };
-        let mut q = vec![0.0; n];
+        let capped = lp.normal_cap.is_some();
+        let n_caps = if capped { lp.frames.len() } else { 0 };
+
+        // Dual variables: y (6, the equilibrium rows), then u_i >= 0 (one per capped
+        // contact). Rows, all of the form a^T (y, u) <= b (nonnegative slack) except the
+        // cones: one per primal variable with a sign (edge weights, frictionless normal
+        // forces, w_l), u_i >= 0, then one SOC(3) per cone contact.
         let mut rows_i = Vec::new();
         let mut cols_j = Vec::new();
         let mut vals = Vec::new();
-        let mut push = |r: usize, c: usize, v: f64| {
-            rows_i.push(r);
-            cols_j.push(c);
-            vals.push(v);
-        };
-        // Equilibrium rows 0..6: sum of columns * x = -W-bar (thesis 5.3.3.2).
-        for (c, w) in columns.iter().enumerate() {
-            for (r, &x) in w.iter().enumerate() {
+        let mut b = Vec::new();
+        let mut x_of_z = Vec::new();
+        let push_wrench = |rows_i: &mut Vec<usize>,
+                           cols_j: &mut Vec<usize>,
+                           vals: &mut Vec<f64>,
+                           r: usize,
+                           w: &Wrench,
+                           scale: f64| {
+            for (c, &x) in w.iter().enumerate() {
                 if x != 0.0 {
-                    push(r, c, x);
+                    rows_i.push(r);
+                    cols_j.push(c);
+                    vals.push(x * scale);
                 }
             }
-        }
-        let mut row = 6;
-        // Sign rows: -x <= 0 for edge weights, normal forces and w_l.
-        let mut col = 0;
-        for v in &vars {
+        };
+        let normal_q = sign * lp.objective.normal_force;
+        let mut row = 0;
+        for (i, (f, v)) in lp.frames.iter().zip(&vars).enumerate() {
+            let at = |force: Vector3<f64>| wrench_at(&f.point, &force, &lp.com, length_scale);
+            let mut nonneg = |column: Wrench, cap: bool| {
+                push_wrench(&mut rows_i, &mut cols_j, &mut vals, row, &column, 1.0);
+                if cap && capped {
+                    rows_i.push(row);
+                    cols_j.push(6 + i);
+                    vals.push(-1.0);
+                }
+                b.push(normal_q);
+                x_of_z.push((row, 1.0));
+                row += 1;
+            };
             match v {
-                ContactVars::Frictionless | ContactVars::Pyramid => {
-                    for k in 0..v.count() {
-                        push(row, col + k, -1.0);
-                        if let Some(qk) = q.get_mut(col + k) {
-                            *qk = sign * lp.objective.normal_force;
-                        }
-                        row += 1;
+                ContactVars::Frictionless => nonneg(at(f.normal), true),
+                ContactVars::Pyramid => {
+                    for j in 0..PYRAMID_EDGES {
+                        nonneg(at(f.edge_force(j)), true);
                     }
                 }
-                ContactVars::Cone => {
-                    push(row, col, -1.0);
-                    if let Some(qk) = q.get_mut(col) {
-                        *qk = sign * lp.objective.normal_force;
-                    }
-                    row += 1;
-                }
+                // Placeholders: the cone rows go after every nonnegative row.
+                ContactVars::Cone => x_of_z.extend([(usize::MAX, 0.0); 3]),
             }
-            col += v.count();
         }
-        for (l, coeff) in lp.objective.variable.iter().enumerate() {
-            push(row, n_contact + l, -1.0);
-            if let Some(qk) = q.get_mut(n_contact + l) {
-                *qk = sign * coeff;
-            }
+        let scaled_variable: Vec<Wrench> = lp
+            .variable
+            .iter()
+            .map(|w| scale_torque(w, length_scale))
+            .collect();
+        for (w, coeff) in scaled_variable.iter().zip(&lp.objective.variable) {
+            push_wrench(&mut rows_i, &mut cols_j, &mut vals, row, w, 1.0);
+            b.push(sign * coeff);
+            x_of_z.push((row, 1.0));
             row += 1;
         }
-        let mut b = vec![0.0; row];
-        // Normal force caps: n_i <= tau_N.
-        if let Some(cap) = lp.normal_cap {
-            let mut col = 0;
-            for v in &vars {
-                let normal_cols = match v {
-                    ContactVars::Cone => 1,
-                    other => other.count(),
-                };
-                for k in 0..normal_cols {
-                    push(row, col + k, 1.0);
-                }
-                b.push(cap);
-                row += 1;
-                col += v.count();
-            }
+        // u_i >= 0.
+        for i in 0..n_caps {
+            rows_i.push(row);
+            cols_j.push(6 + i);
+            vals.push(-1.0);
+            b.push(0.0);
+            row += 1;
         }
-        let nonneg_rows = row - 6;
-        // Second-order cones: (mu f_n, f_u, f_v) in SOC(3).
-        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(6), NonnegativeConeT(nonneg_rows)];
+        let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(row)];
+        // Cone contacts: (q_i - M_i^T y + N_i^T u) in the dual cone of
+        // {(f_n, f_u, f_v): |(f_u, f_v)| <= mu f_n}, i.e. D (.) in SOC(3), D = diag(1/mu, 1, 1).
         let mut col = 0;
-        for (f, v) in lp.frames.iter().zip(&vars) {
+        for (i, (f, v)) in lp.frames.iter().zip(&vars).enumerate() {
             if *v == ContactVars::Cone {
-                push(row, col, -f.mu);
-                push(row + 1, col + 1, -1.0);
-                push(row + 2, col + 2, -1.0);
-                b.extend([0.0, 0.0, 0.0]);
+                let at = |force: Vector3<f64>| wrench_at(&f.point, &force, &lp.com, length_scale);
+                let d0 = 1.0 / f.mu;
+                push_wrench(&mut rows_i, &mut cols_j, &mut vals, row, &at(f.normal), d0);
+                if capped {
+                    rows_i.push(row);
+                    cols_j.push(6 + i);
+                    vals.push(-d0);
+                }
+                push_wrench(&mut rows_i, &mut cols_j, &mut vals, row + 1, &at(f.u), 1.0);
+                push_wrench(&mut rows_i, &mut cols_j, &mut vals, row + 2, &at(f.v), 1.0);
+                b.extend([d0 * normal_q, 0.0, 0.0]);
+                if let Some(slots) = x_of_z.get_mut(col..col + 3) {
+                    slots.copy_from_slice(&[(row, d0), (row + 1, 1.0), (row + 2, 1.0)]);
+                }
                 row += 3;
                 cones.push(SecondOrderConeT(3));
             }
             col += v.count();
         }
+        let n = x_of_z.len();
         let m = row;
+        let n_dual = 6 + n_caps;
 
         let fixed = lp.fixed;
-        let fixed_scaled = scale_torque(&fixed, length_scale);
-        for (bk, w) in b.iter_mut().zip(fixed_scaled.iter()) {
-            *bk = -w;
+        let mut q_dual = vec![lp.normal_cap.unwrap_or(0.0); n_dual];
+        for (qk, w) in q_dual
+            .iter_mut()
+            .zip(scale_torque(&fixed, length_scale).iter())
+        {
+            *qk = *w;
         }
 
         let solver = if n == 0 {
             None
         } else {
-            let a = CscMatrix::new_from_triplets(m, n, rows_i, cols_j, vals);
-            let p = CscMatrix::<f64>::zeros((n, n));
-            DefaultSolver::new(&p, &q, &a, &b, &cones, settings.clarabel()).ok()
+            let a = csc_of_row_ordered(m, n_dual, &rows_i, &cols_j, &vals);
+            let p = CscMatrix::<f64>::zeros((n_dual, n_dual));
+            DefaultSolver::new(&p, &q_dual, &a, &b, &cones, settings.clarabel()).ok()
         };
 
         Self {
@@ -574,13 +621,15 @@ impl AssembledLp {
             com: lp.com,
             vars,
             variable: lp.variable.clone(),
-            sense,
+            sense: lp.objective.sense,
             normal_coeff: lp.objective.normal_force,
             variable_coeffs: lp.objective.variable.clone(),
             length_scale,
             fixed,
-            b,
             n,
+            q_dual,
+            b_dual: b,
+            x_of_z,
             solver,
         }
     }
@@ -590,11 +639,11 @@ impl AssembledLp {
         finite_wrench(&w, "fixed wrench")?;
         self.fixed = w;
         let scaled = scale_torque(&w, self.length_scale);
-        for (bk, x) in self.b.iter_mut().zip(scaled.iter()) {
-            *bk = -x;
+        for (qk, x) in self.q_dual.iter_mut().zip(scaled.iter()) {
+            *qk = *x;
         }
         if let Some(solver) = self.solver.as_mut()
-            && solver.update_b(&self.b).is_err()
+            && solver.update_q(&self.q_dual).is_err()
         {
             // Cannot happen with presolve off; a solver we cannot update is not reused.
             self.solver = None;
@@ -626,11 +675,13 @@ impl AssembledLp {
         let iterations = solver.solution.iterations;
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            // The dual is unbounded: the grasp LP is infeasible.
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
                 return LpOutcome::infeasible(self.sense, iterations);
             }
-            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
-                return LpOutcome::unbounded(self.sense, iterations);
+            // The dual is infeasible: the grasp LP is unbounded or infeasible.
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                return self.unbounded_or_infeasible(iterations);
             }
             SolverStatus::MaxIterations => {
                 return LpOutcome::undecided(LpStatus::MaxIterations, iterations);
@@ -646,13 +697,57 @@ impl AssembledLp {
                 return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
             }
         }
-        let x = solver.solution.x.clone();
+        let z = &solver.solution.z;
+        let x: Vec<f64> = self
+            .x_of_z
+            .iter()
+            .map(|&(r, s)| z.get(r).copied().unwrap_or(f64::NAN) * s)
+            .collect();
         let solved = if status == SolverStatus::Solved {
             LpStatus::Solved
         } else {
             LpStatus::AlmostSolved
         };
         self.outcome_from(&x, solved, iterations)
+    }
+
+    /// The dual was infeasible, so the grasp LP is unbounded if it is feasible at all.
+    /// Its feasibility is the boundedness of the same dual with a zero primal
+    /// objective (always feasible: y = 0, u = 0), solved on the same matrices.
+    fn unbounded_or_infeasible(&mut self, iterations: u32) -> LpOutcome {
+        let Some(solver) = self.solver.as_mut() else {
+            return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
+        };
+        let zeros = vec![0.0; self.b_dual.len()];
+        if solver.update_b(&zeros).is_err() {
+            return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
+        }
+        solver.solve();
+        let status = solver.solution.status;
+        let iterations = iterations + solver.solution.iterations;
+        let restored = solver.update_b(&self.b_dual).is_ok();
+        if !restored {
+            self.solver = None;
+        }
+        match status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                LpOutcome::unbounded(self.sense, iterations)
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                LpOutcome::infeasible(self.sense, iterations)
+            }
+            SolverStatus::MaxIterations => {
+                LpOutcome::undecided(LpStatus::MaxIterations, iterations)
+            }
+            SolverStatus::MaxTime => LpOutcome::undecided(LpStatus::MaxTime, iterations),
+            SolverStatus::InsufficientProgress => {
+                LpOutcome::undecided(LpStatus::InsufficientProgress, iterations)
+            }
+            SolverStatus::NumericalError => {
+                LpOutcome::undecided(LpStatus::NumericalError, iterations)
+            }
+            _ => LpOutcome::undecided(LpStatus::SolverFailed, iterations),
+        }
     }
 
     /// Reads forces and the objective off `x` and checks the equilibrium in our units.
@@ -710,6 +805,40 @@ impl AssembledLp {
             variable: w,
         }
     }
+}
+
+/// The CSC matrix of triplets given in non-decreasing row order, each (row, column)
+/// once: a counting sort by column keeps every column's rows sorted, without the
+/// general sort of `CscMatrix::new_from_triplets` (a tenth of the set-up time here).
+fn csc_of_row_ordered(
+    m: usize,
+    n: usize,
+    rows: &[usize],
+    cols: &[usize],
+    vals: &[f64],
+) -> CscMatrix<f64> {
+    let mut colptr = vec![0usize; n + 1];
+    for &c in cols {
+        if let Some(p) = colptr.get_mut(c + 1) {
+            *p += 1;
+        }
+    }
+    for c in 0..n {
+        colptr[c + 1] += colptr[c];
+    }
+    let mut next = colptr.clone();
+    let mut rowval = vec![0usize; vals.len()];
+    let mut nzval = vec![0.0; vals.len()];
+    for ((&r, &c), &v) in rows.iter().zip(cols).zip(vals) {
+        if let Some(slot) = next.get_mut(c) {
+            if let (Some(rv), Some(nv)) = (rowval.get_mut(*slot), nzval.get_mut(*slot)) {
+                *rv = r;
+                *nv = v;
+            }
+            *slot += 1;
+        }
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
 }
 
 fn scale_torque(w: &Wrench, length: f64) -> Wrench {
