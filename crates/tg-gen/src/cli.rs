@@ -24,6 +24,9 @@ pub enum Command {
     Hand(HandArgs),
     /// Map a point of [0,1]^6 to a pregrasp, run the grasp policy, print the contacts.
     Grasp(GraspArgs),
+    /// Score one grasp (a pregrasp run through the grasp policy, or contacts from a JSON file): every metric and task.
+    #[command(long_about = crate::commands::metrics::LONG_ABOUT)]
+    Metrics(MetricsArgs),
 }
 
 /// How to scale a mesh from file units to metres.
@@ -109,6 +112,52 @@ pub struct GraspArgs {
     /// Six numbers in [0,1]: unbiased (dof, s0, s1, q0, q1, q2), minimal (ox, oy, roll, pitch, yaw, dof).
     #[arg(long)]
     pub x: String,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `tg-gen metrics`: grasp mode (`--object`) or contacts mode (`--contacts`).
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["object", "contacts"])))]
+#[command(group(clap::ArgGroup::new("use_location").args(["use_x", "use_dir"])))]
+pub struct MetricsArgs {
+    /// Grasp mode: a mesh file, or `builtin:NAME` for a built-in object.
+    #[arg(long, requires = "x")]
+    pub object: Option<String>,
+    /// Contacts mode: a JSON file of contacts (format in `tg-gen metrics --help`).
+    #[arg(
+        long,
+        conflicts_with_all = ["scale", "size_m", "density", "hand", "sidecar", "param", "x", "use_x", "use_dir"]
+    )]
+    pub contacts: Option<PathBuf>,
+    /// Scaling of a mesh file to metres.
+    #[command(flatten)]
+    pub scale: ScaleArgs,
+    /// Density of the object (kg/m^3).
+    #[arg(long, default_value_t = tg_core::mass::DEFAULT_DENSITY_KG_M3)]
+    pub density: f64,
+    /// `barrett`, `parallel-jaw`, a TOML hand description or a URDF file.
+    #[arg(long, default_value = "barrett")]
+    pub hand: String,
+    /// TOML sidecar of a URDF hand.
+    #[arg(long)]
+    pub sidecar: Option<PathBuf>,
+    /// The pregrasp parameterisation: `unbiased` or `minimal` (thesis 5.3.1.2).
+    #[arg(long, default_value = "unbiased")]
+    pub param: String,
+    /// Six numbers in [0,1]: unbiased (dof, s0, s1, q0, q1, q2), minimal (ox, oy, roll, pitch, yaw, dof).
+    #[arg(long)]
+    pub x: Option<String>,
+    /// The use location uniformly on the surface: two numbers s0,s1 in [0,1].
+    #[arg(long = "use-x")]
+    pub use_x: Option<String>,
+    /// The use location by the direction mapping DM: two numbers u,v in [0,1].
+    #[arg(long = "use-dir")]
+    pub use_dir: Option<String>,
+    /// A TOML task configuration (tg_core::task::TaskConfig: modes, U_g threshold, user tasks).
+    #[arg(long)]
+    pub tasks: Option<PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,

@@ -3,6 +3,7 @@
 mod grasp;
 mod hand;
 mod mesh;
+pub(crate) mod metrics;
 mod objects;
 
 use crate::cli::{Cli, Command};
@@ -14,5 +15,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Objects(args) => objects::run(&args),
         Command::Hand(args) => hand::run(&args),
         Command::Grasp(args) => grasp::run(&args),
+        Command::Metrics(args) => metrics::run(&args),
     }
 }
