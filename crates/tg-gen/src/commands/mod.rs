@@ -9,6 +9,7 @@ pub mod hand;
 pub mod inspect;
 pub mod merge;
 pub mod mesh;
+pub mod metrics;
 pub mod objects;
 
 pub use hand::load_hand;
@@ -29,5 +30,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Best(args) => best::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Metrics(args) => metrics::run(&args),
     }
 }
