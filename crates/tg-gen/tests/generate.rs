@@ -202,6 +202,45 @@ fn sigkill_and_resume_end_with_the_uninterrupted_records() {
 }
 
 #[test]
+fn ctrl_c_closes_every_shard_and_resume_finishes_the_run() {
+    let dir = scratch("sigint");
+    let cfg = write_config(&dir, CONFIG);
+    let full = dir.join("full");
+    generate(&cfg, &full, 2);
+    let run = dir.join("run");
+    let mut child = Command::new(BIN)
+        .args([
+            "generate",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--workers",
+            "2",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    // SIGINT to the supervisor alone, as a terminal's Ctrl-C would deliver it to it.
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    let mut unfinished = 0;
+    for f in shard_files(&run).unwrap().into_values().flatten() {
+        let c = tg_gen::shard::read_shard(&f).unwrap();
+        assert!(c.damaged.is_empty(), "{}: {:?}", f.display(), c.damaged);
+        unfinished += usize::from(!c.complete);
+    }
+    assert_eq!(unfinished, 0, "every shard has its footer");
+    ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
+    assert_same_records(&records(&full), &records(&run));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn watchdog_replaces_hung_and_aborting_workers_and_loses_nothing() {
     let dir = scratch("watchdog");
     let cfg = write_config(&dir, CONFIG);
