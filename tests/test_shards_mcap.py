@@ -14,10 +14,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
-
-from conftest import ROOT
 
 CONFIG = """
 seed = 3
