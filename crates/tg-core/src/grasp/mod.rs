@@ -28,8 +28,10 @@
 //!    proximal joint still moves, which is no single fixed-centre rotation, so parry's
 //!    `cast_shapes_nonlinear` cannot express it (a test checks the two agree where parry's
 //!    can: one hinge). Distances come from GJK against the candidate triangles of a
-//!    best-first search of the mesh's tree; they are exact below 2 mm and within a factor
-//!    of 2 above, which only shortens the steps far from contact. A pair closer than half
+//!    nearer-first search of the object's surface tree (boxes plus normal slabs, see
+//!    `tree`), started from the pair's last closest triangle; they are exact up to the
+//!    contact threshold, keep 80% of the excess over the target gap up to 2 mm and half
+//!    the distance beyond, which only shortens the steps away from contact. A pair closer than half
 //!    the contact threshold is a contact unless the link is clearly moving away from it
 //!    (GraspIt!'s `contactsPreventMotion`).
 //!    Stop rules (sheet 1.5): a contact on a link stops the moving joints from the palm to
@@ -53,16 +55,16 @@
 //! Everything is deterministic (single-threaded, no hashing-order dependence, fresh
 //! parry workspaces): the same inputs give bit-identical outcomes.
 //!
-//! Performance (release, one core, 5040-triangle sphere, 2000 unbiased pregrasps, test
-//! `grasp_timing_on_a_5k_triangle_sphere`): about 1.8 ms per grasp with the Barrett hand
-//! and 0.12 ms with the parallel jaw. Most of the Barrett time is the closing phase's
-//! exact distances near contact, where a flat link face almost tangent to a finely
-//! tessellated surface leaves tens of candidate triangles per query.
+//! Performance (bench `grasp`, one core): most of the Barrett time is the closing phase's
+//! distances near contact, where a flat link face almost tangent to a finely tessellated
+//! surface leaves many near-best triangles per query; the surface tree's slabs, the warm
+//! start and the relaxed bounds keep those searches short.
 
 pub mod friction;
 mod parry;
 #[cfg(test)]
 mod tests;
+mod tree;
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, Vector3};
 
@@ -728,6 +730,21 @@ struct Pair {
     active: bool,
     /// The last separating direction found (object to link), a pruning axis for the next search.
     hint: Option<Vector3<f64>>,
+    /// The last closest triangle (parry index): the next search starts from its distance.
+    tri: Option<u32>,
+}
+
+/// The result of one pair distance query in the closing phase.
+struct PairDistance {
+    /// The distance lower bound (see [`CloseState::distance`]).
+    d: f64,
+    /// The witness shapes of the two links.
+    shape_a: usize,
+    shape_b: usize,
+    /// For an object pair, the closest points (object, link) when known.
+    closest: Option<parry::Closest>,
+    /// For an object pair, the closest triangle (parry index) when known.
+    tri: Option<u32>,
 }
 
 /// The closing phase: all closing DoFs advance at unit rate in a common time `s`.
@@ -746,6 +763,8 @@ struct CloseState<'a> {
     /// Joints held at a value by a contact or the DoF's end.
     frozen: Vec<Option<f64>>,
     pairs: Vec<Pair>,
+    /// Per joint, the last value it was evaluated at and its transform there.
+    joint_tf: Vec<Option<(f64, Isometry3<f64>)>>,
 }
 
 impl<'a> CloseState<'a> {
@@ -784,6 +803,7 @@ impl<'a> CloseState<'a> {
             stop,
             frozen: vec![None; joints.len()],
             pairs: Vec::new(),
+            joint_tf: vec![None; joints.len()],
         }
     }
 
@@ -856,18 +876,38 @@ impl<'a> CloseState<'a> {
             .fold(0.0, f64::max)
     }
 
-    /// Every link's pose in the object frame at time `s`.
-    fn poses(&self, s: f64) -> Result<Vec<Isometry3<f64>>, GraspError> {
-        let values: Vec<f64> = (0..self.base.len())
-            .map(|j| self.joint_value(j, s))
-            .collect();
-        Ok(self
-            .sim
-            .hand
-            .forward_joints(&values)?
-            .into_iter()
-            .map(|p| self.palm * p.pose)
-            .collect())
+    /// Every link's pose in the object frame at time `s`: the hand's forward kinematics
+    /// (same operations, same order, so the same bits as [`Hand::forward_joints`]) with
+    /// each joint's transform kept while its value is unchanged (held posture DoFs and
+    /// stopped joints cost nothing).
+    fn poses(&mut self, s: f64) -> Vec<Isometry3<f64>> {
+        let sim = self.sim;
+        let hand = &sim.hand;
+        let mut rel = vec![Isometry3::identity(); hand.links().len()];
+        for (j, joint) in hand.joints().iter().enumerate() {
+            let value = match joint.kind {
+                JointKind::Fixed => 0.0,
+                _ => joint.clamp(self.joint_value(j, s)),
+            };
+            let tf = match self.joint_tf.get(j).copied().flatten() {
+                Some((v, t)) if v.to_bits() == value.to_bits() => t,
+                _ => {
+                    let t = joint.transform(value);
+                    if let Some(slot) = self.joint_tf.get_mut(j) {
+                        *slot = Some((value, t));
+                    }
+                    t
+                }
+            };
+            let parent = rel
+                .get(joint.parent)
+                .copied()
+                .unwrap_or_else(Isometry3::identity);
+            if let Some(child) = rel.get_mut(joint.child) {
+                *child = parent * tf;
+            }
+        }
+        rel.into_iter().map(|p| self.palm * p).collect()
     }
 
     /// The velocity (per unit time) of the point `p` carried by link `l`.
@@ -899,27 +939,35 @@ impl<'a> CloseState<'a> {
         v
     }
 
-    /// The smallest distance between the pair's shapes (a lower bound, exact below 2 mm,
-    /// or `cap` if it is at least that), the witness shape indices, and for an object
-    /// pair the closest points (object, link) when known.
+    /// The smallest distance between the pair's shapes (a lower bound, exact up to the
+    /// contact threshold for object pairs (see [`Self::exactness`]), exact for link pairs,
+    /// or `cap` if it is at least that), the witness shape indices, and for an object pair
+    /// the closest points (object, link) and triangle when known.
     fn distance(
         &self,
         p: &Pair,
         poses: &[Isometry3<f64>],
         cap: f64,
-    ) -> Result<(f64, usize, usize, Option<parry::Closest>), GraspError> {
+    ) -> Result<PairDistance, GraspError> {
         let shapes = &self.sim.shapes;
         let empty: &[LinkShape] = &[];
         let sa = shapes.get(p.a).map_or(empty, |s| s.as_slice());
         let pa = poses.get(p.a).copied().unwrap_or_else(Isometry3::identity);
-        let mut best = (cap, 0, 0, None);
+        let mut best = (cap, 0, 0, None, None);
         for (i, a) in sa.iter().enumerate() {
             match p.b {
                 None => {
-                    let (d, w) =
-                        parry::distance_to_object(&pa, a, self.object, best.0, p.hint.as_ref())?;
+                    let (d, w, t) = parry::distance_to_object(
+                        &pa,
+                        a,
+                        self.object,
+                        best.0,
+                        p.hint.as_ref(),
+                        p.tri,
+                        self.exactness(),
+                    )?;
                     if d < best.0 || i == 0 {
-                        best = (d.min(best.0), i, 0, w);
+                        best = (d.min(best.0), i, 0, w, t.or(best.4));
                     }
                 }
                 Some(b) => {
@@ -928,13 +976,31 @@ impl<'a> CloseState<'a> {
                     for (k, bs) in sb.iter().enumerate() {
                         let d = parry::distance_between(&pa, a, &pb, bs)?;
                         if d < best.0 {
-                            best = (d, i, k, None);
+                            best = (d, i, k, None, None);
                         }
                     }
                 }
             }
         }
-        Ok(best)
+        let (d, shape_a, shape_b, closest, tri) = best;
+        Ok(PairDistance {
+            d,
+            shape_a,
+            shape_b,
+            closest,
+            tri,
+        })
+    }
+
+    /// How exact object distances must be: exact up to the contact threshold (twice the
+    /// stop gap, so every contact decision sees exact values), a fixed fraction of the
+    /// excess over the target gap beyond.
+    fn exactness(&self) -> parry::Exactness {
+        let tau = self.sim.config.contact_threshold;
+        parry::Exactness {
+            exact_below: tau,
+            target: 0.25 * tau,
+        }
     }
 
     /// Whether the near pair is clearly moving apart (then it is not a contact that stops motion).
@@ -984,7 +1050,7 @@ impl<'a> CloseState<'a> {
     /// pair with a moving member that is not already within the threshold.
     fn init_pairs(&mut self) -> Result<(), GraspError> {
         let tau = self.sim.config.contact_threshold;
-        let poses = self.poses(0.0)?;
+        let poses = self.poses(0.0);
         let mut pairs = Vec::new();
         let blank = |a, b| Pair {
             a,
@@ -995,6 +1061,7 @@ impl<'a> CloseState<'a> {
             due: 0.0,
             active: true,
             hint: None,
+            tri: None,
         };
         for (l, shapes) in self.sim.shapes.iter().enumerate() {
             if !shapes.is_empty() && self.link_speed(l) > 0.0 {
@@ -1007,7 +1074,7 @@ impl<'a> CloseState<'a> {
                 continue;
             }
             // GraspIt! disables pairs already touching when the hand is placed.
-            if self.distance(&pair, &poses, f64::INFINITY)?.0 <= tau {
+            if self.distance(&pair, &poses, f64::INFINITY)?.d <= tau {
                 continue;
             }
             pairs.push(pair);
@@ -1160,11 +1227,17 @@ impl<'a> CloseState<'a> {
             let Some(p) = self.pairs.get(k).copied() else {
                 return Ok(());
             };
-            let poses = self.poses(s)?;
+            let poses = self.poses(s);
             let speed = self.pair_speed(&p);
             // Farther than the pair can travel before every DoF ends needs no exact value.
             let cap = speed * self.horizon(s) + 2.0 * tau;
-            let (d, ia, ib, closest) = self.distance(&p, &poses, cap)?;
+            let PairDistance {
+                d,
+                shape_a: ia,
+                shape_b: ib,
+                closest,
+                tri,
+            } = self.distance(&p, &poses, cap)?;
             let hint = closest
                 .and_then(|(o, l)| (l - o).try_normalize(1e-12))
                 .or(p.hint);
@@ -1184,6 +1257,7 @@ impl<'a> CloseState<'a> {
                             speed,
                             due: s + step / speed,
                             hint,
+                            tri: tri.or(p.tri),
                             ..p
                         };
                     }

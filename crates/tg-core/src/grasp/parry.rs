@@ -6,7 +6,6 @@
 //! object's pose is the identity) and returns nalgebra types.
 
 use nalgebra::{Isometry3, Point3, Vector3};
-use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::partitioning::BvhNode;
 use parry3d_f64::query::{
@@ -19,6 +18,7 @@ use parry3d_f64::shape::{
 };
 
 use super::GraspError;
+use super::tree::{Node, SurfaceTree};
 use crate::hand::{Geometry, Shape};
 use crate::mesh;
 
@@ -70,6 +70,8 @@ pub(super) struct ObjectShape {
     /// Per parry triangle: its unit normal and plane offset (`None` if degenerate),
     /// computed once so the searches' per-triangle bounds need no square root.
     planes: Vec<Option<(Vector, f64)>>,
+    /// The slab-bounded tree over the parry triangles for distance and contact searches.
+    tree: SurfaceTree,
     /// Parry triangle index -> index in the caller's mesh (degenerate triangles are dropped).
     triangle_of: Vec<usize>,
     /// Every edge is shared by exactly two triangles, so "inside" is meaningful.
@@ -141,9 +143,17 @@ impl ObjectShape {
                     .map(|n| (n, t.a.dot(n)))
             })
             .collect();
+        let corners: Vec<[Vector; 3]> = (0..count as u32)
+            .map(|id| {
+                let t = mesh.triangle(id);
+                [t.a, t.b, t.c]
+            })
+            .collect();
+        let tree = SurfaceTree::new(&corners);
         Ok(Self {
             mesh,
             planes,
+            tree,
             triangle_of,
             closed,
         })
@@ -242,6 +252,8 @@ pub(super) struct LinkShape {
     pub centre: Point3<f64>,
     /// Bounding-sphere radius.
     pub radius: f64,
+    /// The shape's bounding box in its parry frame: centre and half extents.
+    local_box: (Vector, Vector),
 }
 
 impl LinkShape {
@@ -277,7 +289,10 @@ impl LinkShape {
         };
         let local = shape.pose * extra;
         let sphere = parry.compute_local_bounding_sphere();
+        let aabb = parry.compute_local_aabb();
+        let local_box = ((aabb.mins + aabb.maxs) * 0.5, (aabb.maxs - aabb.mins) * 0.5);
         Ok(Self {
+            local_box,
             local,
             centre: local * to_point(sphere.center),
             radius: sphere.radius,
@@ -291,7 +306,14 @@ impl LinkShape {
 
     /// The separating-axis bounds of the shape at `pose`.
     fn extents(&self, pose: &Pose, support: &dyn SupportMap, hint: Option<Vector>) -> Extents {
-        Extents::new(pose, support, self.shape.as_cuboid(), hint)
+        Extents::new(
+            pose,
+            support,
+            self.shape.as_cuboid(),
+            self.shape.as_convex_polyhedron(),
+            self.local_box,
+            hint,
+        )
     }
 }
 
@@ -428,6 +450,12 @@ struct Extents {
     /// For a box: its centre and half-axis vectors, which give exact projections in a
     /// few flops where a support query costs a virtual call and two rotations.
     cuboid: Option<(Vector, [Vector; 3])>,
+    /// A box holding the shape (the box itself for a cuboid): centre and half-axis
+    /// vectors, for cheap first bounds along arbitrary axes.
+    bbox: (Vector, [Vector; 3]),
+    /// For a convex hull: its vertices in the object frame, so a projection is one pass
+    /// over them instead of two support queries.
+    vertices: Vec<Vector>,
     axes: [Vector; 7],
     lo: [f64; 7],
     hi: [f64; 7],
@@ -443,9 +471,22 @@ impl Extents {
         pose: &Pose,
         shape: &dyn SupportMap,
         cuboid: Option<&Cuboid>,
+        hull: Option<&ConvexPolyhedron>,
+        local_box: (Vector, Vector),
         hint: Option<Vector>,
     ) -> Self {
         let r = pose.rotation;
+        let (bc, bh) = local_box;
+        let bbox = (
+            *pose * bc,
+            [
+                r * Vector::X * bh.x,
+                r * Vector::Y * bh.y,
+                r * Vector::Z * bh.z,
+            ],
+        );
+        let vertices =
+            hull.map_or_else(Vec::new, |h| h.points().iter().map(|&v| pose * v).collect());
         let cuboid = cuboid.map(|c| {
             let h = c.half_extents;
             (
@@ -473,6 +514,8 @@ impl Extents {
         }
         let mut out = Self {
             cuboid,
+            bbox,
+            vertices,
             axes,
             lo: [0.0; 7],
             hi: [0.0; 7],
@@ -494,6 +537,16 @@ impl Extents {
                 let reach = a.dot(u).abs() + b.dot(u).abs() + e.dot(u).abs();
                 (mid - reach, mid + reach)
             }
+            None if !self.vertices.is_empty() => {
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for v in &self.vertices {
+                    let h = v.x * u.x + v.y * u.y + v.z * u.z;
+                    // Plain selects (not f64::min's NaN handling): no NaN reaches here.
+                    lo = if h < lo { h } else { lo };
+                    hi = if h > hi { h } else { hi };
+                }
+                (lo, hi)
+            }
             None => (
                 shape.support_point(pose, -u).dot(u),
                 shape.support_point(pose, u).dot(u),
@@ -501,18 +554,97 @@ impl Extents {
         }
     }
 
-    /// A lower bound on the distance to the axis-aligned box `mins..maxs` (0 if none found).
-    fn gap_to_box(&self, mins: Vector, maxs: Vector) -> f64 {
-        let c = (mins + maxs) * 0.5;
-        let h = (maxs - mins) * 0.5;
+    /// The smallest `x . u` over the shape (one side of [`Self::project`]).
+    fn lowest(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector) -> f64 {
+        match &self.cuboid {
+            Some(_) => self.project(shape, pose, u).0,
+            None if !self.vertices.is_empty() => {
+                let mut lo = f64::INFINITY;
+                for v in &self.vertices {
+                    let h = v.x * u.x + v.y * u.y + v.z * u.z;
+                    lo = if h < lo { h } else { lo };
+                }
+                lo
+            }
+            None => shape.support_point(pose, -u).dot(u),
+        }
+    }
+
+    /// The gap along the unit `u` between the shape and the interval `[lo, hi]`, computed
+    /// exactly only on the side its bounding box says can separate them.
+    fn gap_along(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector, lo: f64, hi: f64) -> f64 {
+        let (b_lo, b_hi) = self.project_box(u);
+        if self.cuboid.is_some() {
+            return (b_lo - hi).max(lo - b_hi);
+        }
+        // The shape lies inside its box, so the exact gaps are at least the box's; of the
+        // two sides at most one can be positive, the one the box favours.
+        if b_lo - hi >= lo - b_hi {
+            (self.lowest(shape, pose, u) - hi).max(lo - b_hi)
+        } else {
+            (b_lo - hi).max(lo + self.lowest(shape, pose, -u))
+        }
+    }
+
+    /// The interval of `x . u` over the shape's bounding box (holds the shape's interval).
+    fn project_box(&self, u: Vector) -> (f64, f64) {
+        let (c, [a, b, e]) = &self.bbox;
+        let mid = c.dot(u);
+        let reach = a.dot(u).abs() + b.dot(u).abs() + e.dot(u).abs();
+        (mid - reach, mid + reach)
+    }
+
+    /// A lower bound on the distance to the triangles of a tree node (0 if none found),
+    /// cheapest tests first, stopping once the bound reaches `enough`: the world axes; the
+    /// node's slab normal (with the shape's bounding box, then exactly); the shape's own
+    /// axes and the hint against the tighter of the node's axis-aligned and oriented boxes;
+    /// the node's other box axes with the shape's bounding box.
+    fn gap_to_node(&self, node: &Node, support: &dyn SupportMap, pose: &Pose, enough: f64) -> f64 {
         let mut gap = 0.0f64;
-        for k in 0..self.count {
+        for k in 0..3 {
+            gap = gap
+                .max(self.lo[k] - node.maxs[k])
+                .max(node.mins[k] - self.hi[k]);
+        }
+        if gap >= enough {
+            return gap;
+        }
+        let n = node.axes[0];
+        let (lo, hi) = self.project_box(n);
+        gap = gap.max(node.lo[0] - hi).max(lo - node.hi[0]);
+        if gap >= enough {
+            return gap;
+        }
+        if self.cuboid.is_none() {
+            gap = gap.max(self.gap_along(support, pose, n, node.lo[0], node.hi[0]));
+            if gap >= enough {
+                return gap;
+            }
+        }
+        let c = (node.mins + node.maxs) * 0.5;
+        let h = (node.maxs - node.mins) * 0.5;
+        let mid: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.lo[i] + node.hi[i]));
+        let half: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.hi[i] - node.lo[i]));
+        for k in 3..self.count {
             let u = self.axes[k];
             let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
-            let mid = c.dot(u);
-            gap = gap
-                .max(self.lo[k] - (mid + reach))
-                .max((mid - reach) - self.hi[k]);
+            let centre = c.dot(u);
+            let (mut o_mid, mut o_reach) = (0.0, 0.0);
+            for i in 0..3 {
+                let e = node.axes[i].dot(u);
+                o_mid += e * mid[i];
+                o_reach += e.abs() * half[i];
+            }
+            let n_lo = (centre - reach).max(o_mid - o_reach);
+            let n_hi = (centre + reach).min(o_mid + o_reach);
+            gap = gap.max(self.lo[k] - n_hi).max(n_lo - self.hi[k]);
+            if gap >= enough {
+                return gap;
+            }
+        }
+        for i in 1..3 {
+            let (lo, hi) = self.project_box(node.axes[i]);
+            gap = gap.max(node.lo[i] - hi).max(lo - node.hi[i]);
         }
         gap
     }
@@ -589,9 +721,8 @@ impl Extents {
         }
         // The normal axis can cost two support queries, so it comes last.
         if let Some((n, offset)) = plane {
-            if self.cuboid.is_some() {
-                let (lo, hi) = self.project(support, pose, n);
-                gap = gap.max(lo - offset).max(offset - hi);
+            if self.cuboid.is_some() || !self.vertices.is_empty() {
+                gap = gap.max(self.gap_along(support, pose, n, offset, offset));
             } else {
                 gap = gap.max(support.support_point(pose, -n).dot(n) - offset);
                 if gap >= enough {
@@ -604,24 +735,29 @@ impl Extents {
     }
 }
 
-/// Above [`EXACT_BELOW`], [`distance_to_object`] is within this factor of the distance.
+/// Above [`RELAXED_ABOVE`], [`distance_to_object`] is within this factor of the distance.
 const RELAX: f64 = 2.0;
 
-/// Below this distance (m) [`distance_to_object`] is exact.
-const EXACT_BELOW: f64 = 2e-3;
+/// Above this distance (m) [`distance_to_object`] is only within a factor [`RELAX`].
+const RELAXED_ABOVE: f64 = 2e-3;
+
+/// Between [`Exactness::exact_below`] and [`RELAXED_ABOVE`], [`distance_to_object`]
+/// returns at least this fraction of the distance's excess over [`Exactness::target`].
+const NEAR_FRACTION: f64 = 0.8;
 
 /// The closest points of a link shape and the object: (on the object, on the link).
 pub(super) type Closest = (Point3<f64>, Point3<f64>);
 
 /// A lower bound on the distance between a link shape and the object (0 when they touch
-/// or overlap), capped at `cap`, with the closest points when they were found. Below
-/// [`EXACT_BELOW`] it is the exact distance; above, it is within a factor of 2 of it,
-/// which is all conservative advancement needs far from contact and lets the search
-/// prune most of the mesh.
+/// or overlap), capped at `cap` (`cap` itself when nothing is nearer), with the closest
+/// points and the closest triangle when they were found. How close the bound is to the
+/// distance is `exactness` (exact near contact, relaxed away from it), which is all
+/// conservative advancement needs and lets the search prune most of the mesh.
 ///
-/// The mesh's bounding-volume tree is searched best first; a subtree is pruned when a
-/// separating-axis bound shows it cannot beat the best distance so far (the bound is
-/// doubled above [`EXACT_BELOW`]: a pruned subtree is then at least half the result).
+/// The object's surface tree is searched nearer child first; a subtree is pruned when a
+/// separating-axis bound reaches the level [`Exactness::floor`] of the best distance so
+/// far, so a pruned subtree is at least the returned bound. The search starts from the
+/// distance to `warm` (the pair's last closest triangle, usually still the closest), and
 /// `hint` (object frame) is one more axis for the bounds: the pair's last separating
 /// direction keeps the search to a few triangles when a face lies almost tangent.
 pub(super) fn distance_to_object(
@@ -630,69 +766,101 @@ pub(super) fn distance_to_object(
     object: &ObjectShape,
     cap: f64,
     hint: Option<&Vector3<f64>>,
-) -> Result<(f64, Option<Closest>), GraspError> {
+    warm: Option<u32>,
+    exactness: Exactness,
+) -> Result<(f64, Option<Closest>, Option<u32>), GraspError> {
     let pose = to_pose(&(link * s.local));
     let shape = s.dyn_shape();
     let Some(support) = shape.as_support_map() else {
         let d = query::distance(&pose, shape, &Pose::IDENTITY, &object.mesh)
             .map_err(|_| unsupported("distance"))?;
-        return Ok((d.distance.min(cap), None));
+        return Ok((d.distance.min(cap), None, None));
     };
     let extents = s.extents(&pose, support, hint.map(to_vec));
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let closest = std::cell::Cell::new(None);
-    let best = mesh.bvh().find_best(
-        cap,
-        |node: &BvhNode, _| relaxed(extents.gap_to_box(node.mins(), node.maxs())),
+    let gjk = |id: u32, best: f64| {
+        let t = mesh.triangle(id);
+        match query::details::closest_points_support_map_support_map(&pose, &t, support, best) {
+            ClosestPoints::WithinMargin(p_obj, p_link) => {
+                let p_link = pose * p_link;
+                let d = (p_link - p_obj).length();
+                (d < best).then(|| {
+                    closest.set(Some((to_point(p_obj), to_point(p_link))));
+                    d
+                })
+            }
+            ClosestPoints::Intersecting => {
+                closest.set(None);
+                Some(0.0)
+            }
+            _ => None,
+        }
+    };
+    let warm_best = warm
+        .filter(|&id| id < n)
+        .and_then(|id| gjk(id, cap).map(|d| (id, d)));
+    let start = warm_best.map_or(cap, |(_, d)| d);
+    // Until a triangle is found the cap itself is the level: "at least the cap" is exact.
+    let level = |best: f64| {
+        if best >= cap {
+            cap
+        } else {
+            exactness.floor(best)
+        }
+    };
+    let best = object.tree.find_best(
+        start,
+        level,
+        |node: &Node, cut| extents.gap_to_node(node, support, &pose, cut),
         |id, best| {
-            if id >= n {
+            if id >= n || Some(id) == warm {
                 return None;
             }
             let t = mesh.triangle(id);
-            // relaxed(gap) >= best holds from this gap on.
-            let enough = if best / RELAX > EXACT_BELOW {
-                best / RELAX
-            } else {
-                best
-            };
-            if relaxed(extents.gap_to_triangle(&t, object.plane(id), support, &pose, enough))
-                >= best
-            {
+            let cut = level(best);
+            if extents.gap_to_triangle(&t, object.plane(id), support, &pose, cut) >= cut {
                 return None;
             }
-            // GJK, not the dispatcher: its triangle-cuboid and cuboid-cuboid answers are
-            // separating-axis estimates whose points need not be the closest ones.
-            match query::details::closest_points_support_map_support_map(&pose, &t, support, best) {
-                ClosestPoints::WithinMargin(p_obj, p_link) => {
-                    let p_link = pose * p_link;
-                    let d = (p_link - p_obj).length();
-                    (d < best).then(|| {
-                        closest.set(Some((to_point(p_obj), to_point(p_link))));
-                        d
-                    })
-                }
-                ClosestPoints::Intersecting => {
-                    closest.set(None);
-                    Some(0.0)
-                }
-                _ => None,
-            }
+            gjk(id, best)
         },
     );
-    // Every pruned subtree had a relaxed bound at least the final best (or the cap).
-    let found = best.map_or(cap, |(_, d)| d.min(cap));
+    let best = best.or(warm_best);
+    // Every pruned subtree had a bound at least the level of the final best (or the cap).
     let witness = best.and(closest.get());
-    Ok(if found <= EXACT_BELOW {
-        (found, witness)
-    } else {
-        ((found / RELAX).max(EXACT_BELOW), witness)
+    Ok(match best {
+        Some((id, d)) if d < cap => (exactness.floor(d), witness, Some(id)),
+        _ => (cap, None, best.map(|(id, _)| id)),
     })
 }
 
-/// A pruning bound relaxed by the factor [`RELAX`] above [`EXACT_BELOW`].
-fn relaxed(gap: f64) -> f64 {
-    if gap > EXACT_BELOW { RELAX * gap } else { gap }
+/// How exact [`distance_to_object`] must be: exact up to `exact_below` (where the caller
+/// decides contacts); above it, at least a fraction [`NEAR_FRACTION`] of the excess over
+/// `target` (the caller's conservative-advancement target gap, so each of its steps
+/// keeps that fraction of its exact length); above [`RELAXED_ABOVE`], half the distance.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Exactness {
+    /// Distances up to this are exact (m).
+    pub exact_below: f64,
+    /// The caller's target gap (m), below `exact_below`.
+    pub target: f64,
+}
+
+impl Exactness {
+    /// The distance lower bound that a search finding `best` may return (non-decreasing
+    /// and at most `best`); subtrees whose bound reaches it are pruned, so away from
+    /// contact a search stops at the first near-best triangle.
+    fn floor(&self, best: f64) -> f64 {
+        let relaxed_above = RELAXED_ABOVE.max(self.exact_below);
+        if best <= self.exact_below {
+            best
+        } else if best <= relaxed_above {
+            (self.target + NEAR_FRACTION * (best - self.target)).max(self.exact_below)
+        } else {
+            (best / RELAX).max(relaxed_above)
+        }
+    }
 }
 
 /// The distance between two link shapes (0 when they touch or overlap), by GJK.
@@ -806,9 +974,15 @@ pub(super) fn manifold_contacts(
     };
     let extents = s.extents(&pose, support, None);
     let mesh = &object.mesh;
-    let aabb = shape.compute_aabb(&pose).loosened(prediction);
     let pos12 = pose.inverse();
-    for id in mesh.bvh().intersect_aabb(&aabb) {
+    let mut near: Vec<u32> = Vec::new();
+    object.tree.for_each_near(
+        |node| extents.gap_to_node(node, support, &pose, prediction) < prediction,
+        |id| near.push(id),
+    );
+    // In triangle order, so the caller's stable sort breaks ties the same whatever the tree.
+    near.sort_unstable();
+    for id in near {
         if id >= mesh.num_triangles() as u32 {
             continue;
         }

@@ -1,0 +1,415 @@
+//! A bounding-volume tree over the object's triangles for the closing phase's distance
+//! queries and the contact search: each node bounds its triangles by an axis-aligned box
+//! *and* a slab along the node's mean normal.
+//!
+//! Why not only parry's tree: near contact a flat link face lies almost tangent to a
+//! finely tessellated surface, and an axis-aligned box around a tilted surface patch
+//! pokes out towards the face by up to the patch's size, so a box bound prunes nothing
+//! within millimetres of the contact and the searches open hundreds of nodes. The slab
+//! `lo <= n . x <= hi` of a smooth patch is only its sagitta thick, so along `n` the
+//! bound is nearly the patch's true distance.
+
+use parry3d_f64::math::Vector;
+
+/// Triangles per leaf at most.
+const LEAF_SIZE: usize = 2;
+
+/// The deepest a tree can get (median splits halve the triangle count at each level).
+pub(super) const MAX_DEPTH: usize = 64;
+
+/// One node: its bounds and either two children or a run of triangles.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Node {
+    /// The axis-aligned box of the node's triangles.
+    pub mins: Vector,
+    /// Its upper corner.
+    pub maxs: Vector,
+    /// An oriented box of the node's triangles: its orthonormal axes, the first along
+    /// the triangles' mean normal (so the box is a thin slab for a smooth patch).
+    pub axes: [Vector; 3],
+    /// The box's extent `(lo, hi)` along each of its axes.
+    pub lo: [f64; 3],
+    /// Its upper sides.
+    pub hi: [f64; 3],
+    /// Leaf: the first index into [`SurfaceTree::order`]; inner node: the left child
+    /// (the right one follows it).
+    first: u32,
+    /// Leaf: the triangle count (at least 1); inner node: 0.
+    count: u32,
+}
+
+impl Node {
+    /// The triangles of a leaf, as a range of [`SurfaceTree::order`] (empty for inner nodes).
+    pub fn leaf(&self) -> std::ops::Range<usize> {
+        let first = self.first as usize;
+        first..first + self.count as usize
+    }
+
+    /// The children of an inner node.
+    pub fn children(&self) -> Option<(usize, usize)> {
+        (self.count == 0).then(|| (self.first as usize, self.first as usize + 1))
+    }
+}
+
+/// The tree: nodes (the root first) and the triangle order its leaves index.
+#[derive(Debug, Clone)]
+pub(super) struct SurfaceTree {
+    /// The nodes; node 0 is the root.
+    pub nodes: Vec<Node>,
+    /// Triangle ids in leaf order.
+    pub order: Vec<u32>,
+}
+
+impl SurfaceTree {
+    /// Builds the tree over `triangles` (corners per triangle), splitting at the median
+    /// centroid along the longest side of the centroids' box.
+    pub fn new(triangles: &[[Vector; 3]]) -> Self {
+        let mut order: Vec<u32> = (0..triangles.len() as u32).collect();
+        let mut tree = Self {
+            nodes: Vec::with_capacity(2 * triangles.len().max(1)),
+            order: Vec::new(),
+        };
+        if triangles.is_empty() {
+            return tree;
+        }
+        tree.nodes.push(bounds(triangles, &order));
+        // (node index, range of `order`) still to split.
+        let mut todo = vec![(0usize, 0usize, order.len())];
+        while let Some((node, start, end)) = todo.pop() {
+            if end - start <= LEAF_SIZE {
+                if let Some(n) = tree.nodes.get_mut(node) {
+                    n.first = start as u32;
+                    n.count = (end - start) as u32;
+                }
+                continue;
+            }
+            let slice = order.get_mut(start..end).unwrap_or(&mut []);
+            let centroid = |t: u32| {
+                triangles
+                    .get(t as usize)
+                    .map_or(Vector::ZERO, |c| (c[0] + c[1] + c[2]) / 3.0)
+            };
+            let (mut lo, mut hi) = (
+                Vector::splat(f64::INFINITY),
+                Vector::splat(f64::NEG_INFINITY),
+            );
+            for &t in slice.iter() {
+                let c = centroid(t);
+                lo = lo.min(c);
+                hi = hi.max(c);
+            }
+            let size = hi - lo;
+            let axis = if size.x >= size.y && size.x >= size.z {
+                0
+            } else if size.y >= size.z {
+                1
+            } else {
+                2
+            };
+            let mid = slice.len() / 2;
+            // Ties broken by id so the tree (and every search) is deterministic.
+            slice.select_nth_unstable_by(mid, |&a, &b| {
+                centroid(a)[axis]
+                    .total_cmp(&centroid(b)[axis])
+                    .then(a.cmp(&b))
+            });
+            let left = tree.nodes.len();
+            let (l, r) = (start..start + mid, start + mid..end);
+            let bl = bounds(triangles, order.get(l.clone()).unwrap_or(&[]));
+            let br = bounds(triangles, order.get(r.clone()).unwrap_or(&[]));
+            tree.nodes.push(bl);
+            tree.nodes.push(br);
+            if let Some(n) = tree.nodes.get_mut(node) {
+                n.first = left as u32;
+                n.count = 0;
+            }
+            todo.push((left + 1, r.start, r.end));
+            todo.push((left, l.start, l.end));
+        }
+        tree.order = order;
+        tree
+    }
+
+    /// Visits the tree nearer child first: `node_bound(node, level)` is a lower bound on
+    /// the cost of anything in a node (it may stop early once it reaches `level`), `leaf`
+    /// the cost of one triangle given the best so far (`None` if it is no better), and
+    /// `level(best)` the pruning level: subtrees whose bound is not below it are skipped.
+    /// `level` must be non-decreasing and at most its argument. Returns the best triangle
+    /// and cost, if any beat `start`.
+    pub fn find_best(
+        &self,
+        start: f64,
+        level: impl Fn(f64) -> f64,
+        node_bound: impl Fn(&Node, f64) -> f64,
+        mut leaf: impl FnMut(u32, f64) -> Option<f64>,
+    ) -> Option<(u32, f64)> {
+        let mut best: Option<(u32, f64)> = None;
+        let mut best_cost = start;
+        let root = self.nodes.first()?;
+        let mut cut = level(best_cost);
+        let root_bound = node_bound(root, cut);
+        if root_bound >= cut {
+            return None;
+        }
+        // A depth-first stack of (node, bound), nearer child on top.
+        let mut stack = [(0usize, 0.0f64); MAX_DEPTH + 1];
+        let mut top = 1usize;
+        stack[0] = (0, root_bound);
+        while top > 0 {
+            top -= 1;
+            let (id, bound) = stack[top];
+            if bound >= cut {
+                continue;
+            }
+            let Some(node) = self.nodes.get(id) else {
+                continue;
+            };
+            match node.children() {
+                None => {
+                    for k in node.leaf() {
+                        let Some(&t) = self.order.get(k) else {
+                            continue;
+                        };
+                        if let Some(c) = leaf(t, best_cost)
+                            && c < best_cost
+                        {
+                            best_cost = c;
+                            cut = level(c);
+                            best = Some((t, c));
+                        }
+                    }
+                }
+                Some((a, b)) => {
+                    let (Some(na), Some(nb)) = (self.nodes.get(a), self.nodes.get(b)) else {
+                        continue;
+                    };
+                    let (mut ba, mut bb) = (node_bound(na, cut), node_bound(nb, cut));
+                    let (mut a, mut b) = (a, b);
+                    if ba < bb {
+                        std::mem::swap(&mut ba, &mut bb);
+                        std::mem::swap(&mut a, &mut b);
+                    }
+                    // Farther child below, nearer on top.
+                    for (n, nb) in [(a, ba), (b, bb)] {
+                        if nb < cut && top < stack.len() {
+                            stack[top] = (n, nb);
+                            top += 1;
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Every triangle in a leaf whose node bounds pass `keep` all the way down, in leaf order.
+    pub fn for_each_near(&self, keep: impl Fn(&Node) -> bool, mut each: impl FnMut(u32)) {
+        let Some(root) = self.nodes.first() else {
+            return;
+        };
+        if !keep(root) {
+            return;
+        }
+        let mut stack = [0usize; MAX_DEPTH + 1];
+        let mut top = 1usize;
+        while top > 0 {
+            top -= 1;
+            let Some(node) = self.nodes.get(stack[top]) else {
+                continue;
+            };
+            match node.children() {
+                None => {
+                    for k in node.leaf() {
+                        if let Some(&t) = self.order.get(k) {
+                            each(t);
+                        }
+                    }
+                }
+                Some((a, b)) => {
+                    // Right pushed first so the left subtree is visited first.
+                    for n in [b, a] {
+                        if self.nodes.get(n).is_some_and(&keep) && top < stack.len() {
+                            stack[top] = n;
+                            top += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The bounds of the triangles `ids` (leaf data left empty).
+fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
+    let corners = || {
+        ids.iter()
+            .filter_map(|&t| triangles.get(t as usize))
+            .flat_map(|c| c.iter().copied())
+    };
+    let (mut mins, mut maxs) = (
+        Vector::splat(f64::INFINITY),
+        Vector::splat(f64::NEG_INFINITY),
+    );
+    for v in corners() {
+        mins = mins.min(v);
+        maxs = maxs.max(v);
+    }
+    // Area-weighted mean normal: the sum of twice the area times the unit normal.
+    let sum: Vector = ids
+        .iter()
+        .filter_map(|&t| triangles.get(t as usize))
+        .map(|c| (c[1] - c[0]).cross(c[2] - c[0]))
+        .sum();
+    let axes = match sum.try_normalize() {
+        Some(n) => {
+            // Complete n to a frame with the world axis least aligned with it.
+            let a = n.abs();
+            let other = if a.x <= a.y && a.x <= a.z {
+                Vector::X
+            } else if a.y <= a.z {
+                Vector::Y
+            } else {
+                Vector::Z
+            };
+            let t1 = n.cross(other).normalize();
+            [n, t1, n.cross(t1)]
+        }
+        None => [Vector::X, Vector::Y, Vector::Z],
+    };
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for v in corners() {
+        for k in 0..3 {
+            let h = axes[k].dot(v);
+            lo[k] = lo[k].min(h);
+            hi[k] = hi[k].max(h);
+        }
+    }
+    Node {
+        mins,
+        maxs,
+        axes,
+        lo,
+        hi,
+        first: 0,
+        count: 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic soup of small triangles on a sphere of radius 0.04 (pseudo-random
+    /// centres), the shape the closing phase's searches meet.
+    fn soup(n: usize) -> Vec<[Vector; 3]> {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| {
+                let mut corner = || {
+                    let z = 2.0 * next() - 1.0;
+                    let phi = std::f64::consts::TAU * next();
+                    let r = (1.0 - z * z).sqrt();
+                    Vector::new(r * phi.cos(), r * phi.sin(), z) * 0.04
+                };
+                let c = corner();
+                let jitter = Vector::new(next(), next(), next()) * 0.003;
+                [c, c + jitter, c + jitter.cross(c).normalize() * 0.002]
+            })
+            .collect()
+    }
+
+    /// The distance from `p` to the nearest corner of a triangle (a simple exact cost).
+    fn corner_distance(t: &[Vector; 3], p: Vector) -> f64 {
+        t.iter()
+            .map(|c| (*c - p).length())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// A lower bound on `corner_distance` over a node: its box and its oriented box.
+    fn node_bound(node: &Node, p: Vector) -> f64 {
+        let outside = (node.mins - p).max(p - node.maxs).max(Vector::ZERO);
+        let mut gap = outside.length();
+        for i in 0..3 {
+            let h = node.axes[i].dot(p);
+            gap = gap.max(node.lo[i] - h).max(h - node.hi[i]);
+        }
+        gap
+    }
+
+    #[test]
+    fn every_node_holds_its_triangles() {
+        let tris = soup(500);
+        let tree = SurfaceTree::new(&tris);
+        let mut seen = vec![0u32; tris.len()];
+        // Walk every node with its parent chain: a triangle must lie in all its ancestors.
+        let mut stack = vec![(0usize, Vec::<usize>::new())];
+        while let Some((id, mut chain)) = stack.pop() {
+            chain.push(id);
+            let node = &tree.nodes[id];
+            match node.children() {
+                Some((a, b)) => {
+                    stack.push((a, chain.clone()));
+                    stack.push((b, chain));
+                }
+                None => {
+                    assert!(node.leaf().len() <= LEAF_SIZE && !node.leaf().is_empty());
+                    for k in node.leaf() {
+                        let t = tree.order[k];
+                        seen[t as usize] += 1;
+                        for &anc in &chain {
+                            let n = &tree.nodes[anc];
+                            for v in &tris[t as usize] {
+                                assert!(
+                                    v.cmpge(n.mins - 1e-15).all() && v.cmple(n.maxs + 1e-15).all()
+                                );
+                                for i in 0..3 {
+                                    let h = n.axes[i].dot(*v);
+                                    assert!(h >= n.lo[i] - 1e-15 && h <= n.hi[i] + 1e-15);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            seen.iter().all(|&c| c == 1),
+            "every triangle in exactly one leaf"
+        );
+    }
+
+    #[test]
+    fn searches_match_brute_force() {
+        let tris = soup(800);
+        let tree = SurfaceTree::new(&tris);
+        for k in 0..40 {
+            let f = f64::from(k);
+            let p = Vector::new((0.7 * f).sin(), (1.3 * f).cos(), (0.4 * f).sin()) * 0.05;
+            let brute = tris
+                .iter()
+                .map(|t| corner_distance(t, p))
+                .fold(f64::INFINITY, f64::min);
+            let found = tree.find_best(
+                f64::INFINITY,
+                |best| best,
+                |node, _| node_bound(node, p),
+                |t, best| Some(corner_distance(&tris[t as usize], p)).filter(|&d| d < best),
+            );
+            assert_eq!(found.map(|(_, d)| d), Some(brute));
+            // The range query finds every triangle within 5 mm, and no other leaf fails the bound.
+            let mut near = Vec::new();
+            tree.for_each_near(|node| node_bound(node, p) < 0.005, |t| near.push(t));
+            for (t, tri) in tris.iter().enumerate() {
+                if corner_distance(tri, p) < 0.005 {
+                    assert!(near.contains(&(t as u32)), "triangle {t} missed");
+                }
+            }
+        }
+    }
+}
