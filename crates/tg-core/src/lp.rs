@@ -84,7 +84,9 @@ const EQUILIBRIUM_TOL: f64 = 1e-6;
 pub struct LpSettings {
     /// Interior-point iteration limit (clarabel `max_iter`).
     pub max_iter: u32,
-    /// Wall-clock limit per solve, seconds (clarabel `time_limit`).
+    /// Wall-clock limit per solve, seconds (clarabel `time_limit`): a last guard only,
+    /// far above any normal solve, because a limit that can bite on a loaded machine
+    /// would make the records depend on the machine; `max_iter` is the real bound.
     pub time_limit_s: f64,
     /// Feasibility and duality-gap tolerance (clarabel `tol_feas`, `tol_gap_abs`, `tol_gap_rel`).
     pub tol: f64,
@@ -94,7 +96,7 @@ impl Default for LpSettings {
     fn default() -> Self {
         Self {
             max_iter: 100,
-            time_limit_s: 0.25,
+            time_limit_s: 5.0,
             tol: 1e-8,
         }
     }

@@ -225,7 +225,13 @@ fn ctrl_c_closes_every_shard_and_resume_finishes_the_run() {
     std::thread::sleep(Duration::from_millis(1500));
     // SIGINT to the supervisor alone, as a terminal's Ctrl-C would deliver it to it.
     let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
     let status = child.wait().unwrap();
     assert!(status.success(), "{status:?}");
     let mut unfinished = 0;
