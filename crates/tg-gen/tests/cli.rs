@@ -282,3 +282,19 @@ fn grasp_maps_a_point_to_contacts() {
         .unwrap();
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("teapot"));
 }
+
+#[test]
+fn a_closed_stdout_pipe_ends_quietly_without_a_panic() {
+    let mut child = tg_gen()
+        .args(["hand", "--hand", "barrett", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the reading end before the command writes, as `| head -0` would.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

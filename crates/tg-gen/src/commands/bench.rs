@@ -202,11 +202,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         let _ = std::fs::remove_dir_all(&scratch);
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        crate::say!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
     for l in [&report.one_worker, &report.all_workers] {
-        println!(
+        crate::say!(
             "{} worker(s), {} core(s): {:.1} s, {:.1} samples/core-s, {:.2} GG/core-s, {:.3} UGG/core-s, peak RSS {:.0} MB/worker",
             l.workers,
             l.cores,
@@ -222,9 +222,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             .iter()
             .map(|(k, v)| format!("{k} {:.0}%", 100.0 * v / total.max(1e-12)))
             .collect();
-        println!("  stages: {}", parts.join(", "));
+        crate::say!("  stages: {}", parts.join(", "));
     }
-    println!(
+    crate::say!(
         "scaling {:.2}x; {:.0} B/grasp record, {:.0} B/use record; vs thesis round 2: GG {:.1}x, UGG {:.1}x",
         report.scaling,
         report.bytes_per_grasp_record,

@@ -174,12 +174,12 @@ pub fn run(args: &BestArgs) -> anyhow::Result<()> {
         let records = object_records(&object, &files)?;
         let top = top_k(&records, &tasks, &args.task, mode, args.k)?;
         if !args.json {
-            println!("{object}:");
+            crate::say!("{object}:");
             if top.is_empty() {
-                println!("  no (grasp, use) pair is feasible for {}", args.task);
+                crate::say!("  no (grasp, use) pair is feasible for {}", args.task);
             }
             for r in &top {
-                println!(
+                crate::say!(
                     "  {:.6} sample {} use {}: eps {:.4} E_h_sum {:.3} delta {:.3} U_tau {:.3}",
                     r.score,
                     r.sample_index,
@@ -197,7 +197,7 @@ pub fn run(args: &BestArgs) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "task": args.task, "mode": mode.name(), "k": args.k, "objects": out,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
     }
     Ok(())
 }

@@ -146,12 +146,14 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<()> {
             .iter()
             .map(|(k, v)| Ok((k.clone(), serde_json::to_value(v)?)))
             .collect::<anyhow::Result<_>>()?;
-        println!("{}", serde_json::to_string_pretty(&map)?);
+        crate::say!("{}", serde_json::to_string_pretty(&map)?);
     } else {
         for (object, e) in &result {
-            println!(
+            crate::say!(
                 "{object}: {} grasps ({} viable) -> {}",
-                e.grasps, e.viable, e.json
+                e.grasps,
+                e.viable,
+                e.json
             );
         }
     }

@@ -264,10 +264,10 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     )?;
     m.runs.clear();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        crate::say!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         let t = &m.totals;
-        println!(
+        crate::say!(
             "{}: {} objects, {} grasp records ({} force closure, {} viable), {} use records, {} errors{}",
             dir.display(),
             m.objects.len(),
@@ -282,7 +282,7 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
                 ""
             }
         );
-        println!(
+        crate::say!(
             "{:.1} s wall, {} workers x {} threads, {} watchdog kills, {} worker deaths",
             outcome.wall_s,
             outcome.shape.0,

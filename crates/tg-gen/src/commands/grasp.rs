@@ -130,18 +130,21 @@ pub fn run(args: &GraspArgs) -> anyhow::Result<()> {
             .collect(),
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        crate::say!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         let [px, py, pz] = out.pregrasp.position;
-        println!(
+        crate::say!(
             "{} with {} ({param_name}): {}",
-            out.object, out.hand, out.status
+            out.object,
+            out.hand,
+            out.status
         );
-        println!(
+        crate::say!(
             "  pregrasp palm at ({px:.4}, {py:.4}, {pz:.4}) m, spread {:.3}, travel {:.4} m",
-            out.spread, out.approach_travel_m
+            out.spread,
+            out.approach_travel_m
         );
-        println!(
+        crate::say!(
             "  dofs {:?}",
             out.dofs
                 .iter()
@@ -151,9 +154,10 @@ pub fn run(args: &GraspArgs) -> anyhow::Result<()> {
         for c in &out.contacts {
             let [x, y, z] = c.point;
             let [nx, ny, nz] = c.normal;
-            println!(
+            crate::say!(
                 "  contact {:12} at ({x:.4}, {y:.4}, {z:.4}) n ({nx:.3}, {ny:.3}, {nz:.3}) mu {}",
-                c.link, c.mu
+                c.link,
+                c.mu
             );
         }
     }

@@ -126,18 +126,21 @@ pub fn run(args: &HandArgs) -> anyhow::Result<()> {
             .collect(),
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        crate::say!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("{} ({})", out.hand, out.frame);
+        crate::say!("{} ({})", out.hand, out.frame);
         for d in &out.dofs {
-            println!(
+            crate::say!(
                 "  dof {:12} {:9.5}  [{:.5}, {:.5}]",
-                d.name, d.value, d.lower, d.upper
+                d.name,
+                d.value,
+                d.lower,
+                d.upper
             );
         }
         for l in &out.links {
             let [x, y, z] = l.position;
-            println!("  link {:14} at ({x:8.5}, {y:8.5}, {z:8.5}) m", l.name);
+            crate::say!("  link {:14} at ({x:8.5}, {y:8.5}, {z:8.5}) m", l.name);
         }
     }
     Ok(())

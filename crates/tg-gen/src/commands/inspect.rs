@@ -119,11 +119,11 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
             "path": args.path.display().to_string(),
             "objects": objects,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     for (name, r) in &objects {
-        println!(
+        crate::say!(
             "{name}: {} grasp records ({:.1}% viable, {} force closure), {} use records, {} errors, {} shards ({} unfinished), {} bytes",
             r.counts.grasp_records,
             100.0 * r.viable_fraction,
@@ -145,9 +145,11 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
                     }
                 })
                 .unwrap_or_default();
-            println!(
+            crate::say!(
                 "  damaged {path} bytes {}..{}{samples}: {}",
-                d.start_byte, d.end_byte, d.reason
+                d.start_byte,
+                d.end_byte,
+                d.reason
             );
         }
     }

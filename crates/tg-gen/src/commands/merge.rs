@@ -193,11 +193,11 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.dir.join("merged"));
     let merged = merge_run(&args.dir, &out)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&merged)?);
+        crate::say!("{}", serde_json::to_string_pretty(&merged)?);
         return Ok(());
     }
     for (object, m) in &merged {
-        println!(
+        crate::say!(
             "{object}: {} grasp, {} use records, {} errors from {} shards -> {}",
             m.grasp_records,
             m.use_records,
@@ -206,9 +206,11 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<()> {
             m.path.display()
         );
         for (path, d) in &m.damaged {
-            println!(
+            crate::say!(
                 "  damaged {path} bytes {}..{} ({}): its other chunks were kept",
-                d.start_byte, d.end_byte, d.reason
+                d.start_byte,
+                d.end_byte,
+                d.reason
             );
         }
     }

@@ -22,7 +22,7 @@ pub fn run(args: &MeshArgs) -> anyhow::Result<()> {
         .with_context(|| format!("mass properties of {}", args.path.display()))?;
     let summary = MeshSummary::new(&mesh, &mass);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        crate::say!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print!("{}", render(&summary));
     }

@@ -777,22 +777,12 @@ fn render(out: &MetricsOut) -> String {
 
 /// Writes the output; a closed pipe (`| head`) ends the command quietly.
 fn print(out: &MetricsOut, json: bool) -> anyhow::Result<()> {
-    use std::io::Write as _;
     let text = if json {
         serde_json::to_string_pretty(out)? + "\n"
     } else {
         render(out)
     };
-    let mut stdout = std::io::stdout().lock();
-    match stdout
-        .write_all(text.as_bytes())
-        .and_then(|()| stdout.flush())
-    {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            Err(anyhow!("cannot write the output: {e}"))
-        }
-        _ => Ok(()),
-    }
+    super::emit(&text)
 }
 
 // ---------------------------------------------------------------------------

@@ -14,6 +14,30 @@ pub mod objects;
 
 pub use hand::load_hand;
 
+/// Writes `text` to stdout; a closed pipe (`| head`) ends the output quietly
+/// instead of panicking the way `println!` does.
+pub fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::anyhow!("cannot write the output: {e}"))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// `println!` through [`emit`]: use inside functions returning `anyhow::Result`.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::commands::emit(&format!("{}\n", format_args!($($arg)*)))?
+    };
+}
+
 use crate::cli::{Cli, Command};
 
 /// Runs the parsed command line.

@@ -74,12 +74,12 @@ pub fn run(args: &ObjectsArgs) -> anyhow::Result<()> {
     );
     std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summaries)?);
+        crate::say!("{}", serde_json::to_string_pretty(&summaries)?);
     } else {
         for s in &summaries {
             print!("{}", super::mesh::render(s));
         }
-        println!(
+        crate::say!(
             "wrote {} objects and catalogue.toml to {}",
             summaries.len(),
             args.out.display()
