@@ -365,14 +365,13 @@ fn record_at(data: &[u8], at: usize) -> Option<(u8, &[u8], usize)> {
 }
 
 /// A parsed chunk: its header's time range and its inner records.
-struct Chunk<'a> {
+struct Chunk {
     start_time: u64,
     end_time: u64,
     inner: Vec<u8>,
-    _body: &'a [u8],
 }
 
-fn parse_chunk(body: &[u8]) -> Result<Chunk<'_>, String> {
+fn parse_chunk(body: &[u8]) -> Result<Chunk, String> {
     let mut c = Cursor::new(body);
     let bad = || "chunk header cut short".to_string();
     let start_time = c.u64().ok_or_else(bad)?;
@@ -407,7 +406,6 @@ fn parse_chunk(body: &[u8]) -> Result<Chunk<'_>, String> {
         start_time,
         end_time,
         inner,
-        _body: body,
     })
 }
 
@@ -430,7 +428,6 @@ enum Item {
 fn parse_records(
     data: &[u8],
     defs: &mut Decoded,
-    channel_schema: &mut BTreeMap<u16, u16>,
     items: &mut Vec<(Item, u64)>,
 ) -> Result<(), String> {
     let mut at = 0;
@@ -447,10 +444,9 @@ fn parse_records(
             }
             mcap::records::op::CHANNEL => {
                 let id = c.u16().ok_or_else(short)?;
-                let schema = c.u16().ok_or_else(short)?;
+                let _schema = c.u16().ok_or_else(short)?;
                 let topic = c.string().ok_or_else(short)?;
                 defs.channels.insert(id, topic);
-                channel_schema.insert(id, schema);
             }
             mcap::records::op::MESSAGE => {
                 let channel = c.u16().ok_or_else(short)?;
@@ -519,7 +515,6 @@ pub fn read_shard_bytes(path: &Path, data: &[u8]) -> ShardContents {
         return out;
     }
     let mut defs = Decoded::default();
-    let mut channel_schema = BTreeMap::new();
     let mut at = MAGIC.len();
     // The last closing marker seen: where a lost chunk's samples begin.
     let mut last_close: Option<u64> = None;
@@ -539,43 +534,33 @@ pub fn read_shard_bytes(path: &Path, data: &[u8]) -> ShardContents {
             break;
         };
         match op {
-            mcap::records::op::CHUNK => match parse_chunk(body) {
-                Ok(chunk) => {
-                    let mut items = Vec::new();
-                    match parse_records(&chunk.inner, &mut defs, &mut channel_schema, &mut items) {
-                        Ok(()) => {
-                            let span = absorb(&mut out, items);
-                            if let Some(d) = pending.take() {
-                                let end = span.open.as_ref().map(|p| p.next_index);
-                                let mut d = d;
-                                if let (Some((s, _)), Some(e)) = (d.samples, end) {
-                                    d.samples = Some((s, e));
-                                }
-                                out.damaged.push(d);
+            mcap::records::op::CHUNK => {
+                let mut items = Vec::new();
+                // Where the lost samples start is known from the last marker; where
+                // they end, from the chunk's own header when it parses.
+                let parsed = parse_chunk(body)
+                    .map_err(|reason| (reason, last_close.map(|s| (s, u64::MAX))))
+                    .and_then(|chunk| {
+                        parse_records(&chunk.inner, &mut defs, &mut items)
+                            .map_err(|reason| (reason, lost_range(last_close, &chunk)))
+                    });
+                match parsed {
+                    Ok(()) => {
+                        let span = absorb(&mut out, items);
+                        if let Some(mut d) = pending.take() {
+                            if let (Some((s, _)), Some(p)) = (d.samples, span.open.as_ref()) {
+                                d.samples = Some((s, p.next_index));
                             }
-                            if let Some(c) = &span.close {
-                                last_close = Some(c.next_index);
-                            }
-                            if span.open.is_some() || span.close.is_some() {
-                                out.chunks.push(span);
-                            }
+                            out.damaged.push(d);
                         }
-                        Err(reason) => push_damage(
-                            &mut out,
-                            &mut pending,
-                            Damage {
-                                start_byte: at as u64,
-                                end_byte: next as u64,
-                                reason,
-                                samples: lost_range(last_close, &chunk),
-                            },
-                        ),
+                        if let Some(c) = &span.close {
+                            last_close = Some(c.next_index);
+                        }
+                        if span.open.is_some() || span.close.is_some() {
+                            out.chunks.push(span);
+                        }
                     }
-                    at = next;
-                }
-                Err(reason) => {
-                    let samples = last_close.map(|s| (s, u64::MAX));
-                    push_damage(
+                    Err((reason, samples)) => push_damage(
                         &mut out,
                         &mut pending,
                         Damage {
@@ -584,10 +569,10 @@ pub fn read_shard_bytes(path: &Path, data: &[u8]) -> ShardContents {
                             reason,
                             samples,
                         },
-                    );
-                    at = next;
+                    ),
                 }
-            },
+                at = next;
+            }
             mcap::records::op::METADATA => {
                 let mut c = Cursor::new(body);
                 if let (Some(name), Some(map)) = (c.string(), c.map()) {
@@ -597,7 +582,7 @@ pub fn read_shard_bytes(path: &Path, data: &[u8]) -> ShardContents {
             }
             mcap::records::op::SCHEMA | mcap::records::op::CHANNEL => {
                 let mut items = Vec::new();
-                let _ = parse_records(&data[at..next], &mut defs, &mut channel_schema, &mut items);
+                let _ = parse_records(&data[at..next], &mut defs, &mut items);
                 at = next;
             }
             mcap::records::op::FOOTER => {
@@ -653,7 +638,7 @@ fn push_damage(out: &mut ShardContents, pending: &mut Option<Damage>, d: Damage)
     }
 }
 
-fn lost_range(last_close: Option<u64>, chunk: &Chunk<'_>) -> Option<(u64, u64)> {
+fn lost_range(last_close: Option<u64>, chunk: &Chunk) -> Option<(u64, u64)> {
     let start = last_close.unwrap_or(chunk.start_time);
     Some((start, chunk.end_time.saturating_add(1)))
 }

@@ -178,51 +178,36 @@ pub fn run(run_dir: &Path, threads: usize) -> anyhow::Result<()> {
             out: out.clone(),
         })
     };
-    let mut worker = match setup() {
-        Ok(w) => w,
-        Err(e) => {
-            send(
-                &out,
-                &Report::Failed {
-                    message: format!("{e:#}"),
-                },
-            );
-            return Err(e);
-        }
-    };
-    send(
-        &out,
-        &Report::Ready {
-            pid: std::process::id(),
-        },
-    );
-    let orders = spawn_stdin_reader();
-    spawn_heartbeat(out.clone(), worker.done.clone());
-    while let Ok(order) = orders.recv() {
-        match order {
-            Order::Stop => break,
-            Order::Assign(a) => {
-                let result = worker.run_unit(&a, &orders);
-                match result {
-                    Ok(stopped) => {
-                        if stopped {
-                            break;
-                        }
-                    }
-                    Err(e) => {
-                        send(
-                            &out,
-                            &Report::Failed {
-                                message: format!("{e:#}"),
-                            },
-                        );
-                        return Err(e);
+    let result = setup().and_then(|mut worker| {
+        send(
+            &out,
+            &Report::Ready {
+                pid: std::process::id(),
+            },
+        );
+        let orders = spawn_stdin_reader();
+        spawn_heartbeat(out.clone(), worker.done.clone());
+        while let Ok(order) = orders.recv() {
+            match order {
+                Order::Stop => break,
+                Order::Assign(a) => {
+                    if worker.run_unit(&a, &orders)? {
+                        break;
                     }
                 }
             }
         }
+        Ok(())
+    });
+    if let Err(e) = &result {
+        send(
+            &out,
+            &Report::Failed {
+                message: format!("{e:#}"),
+            },
+        );
     }
-    Ok(())
+    result
 }
 
 fn spawn_stdin_reader() -> Receiver<Order> {

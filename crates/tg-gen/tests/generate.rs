@@ -59,16 +59,19 @@ fn ok(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `tg-gen generate --config C --out O --workers W`, not yet run.
+fn generate_cmd(config: &Path, out: &Path, workers: usize) -> Command {
+    let mut c = Command::new(BIN);
+    c.args(["generate", "--config"])
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .args(["--workers", &workers.to_string()]);
+    c
+}
+
 fn generate(config: &Path, out: &Path, workers: usize) {
-    ok(&tg(&[
-        "generate",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--workers",
-        &workers.to_string(),
-    ]));
+    ok(&generate_cmd(config, out, workers).output().unwrap());
 }
 
 /// Every object's records (intact chunks of every shard, each record once).
@@ -208,16 +211,7 @@ fn ctrl_c_closes_every_shard_and_resume_finishes_the_run() {
     let full = dir.join("full");
     generate(&cfg, &full, 2);
     let run = dir.join("run");
-    let mut child = Command::new(BIN)
-        .args([
-            "generate",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-            "--workers",
-            "2",
-        ])
+    let mut child = generate_cmd(&cfg, &run, 2)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -254,16 +248,7 @@ fn watchdog_replaces_hung_and_aborting_workers_and_loses_nothing() {
     generate(&cfg, &clean, 2);
     let faulty = dir.join("faulty");
     let t0 = Instant::now();
-    let out = Command::new(BIN)
-        .args([
-            "generate",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            faulty.to_str().unwrap(),
-            "--workers",
-            "2",
-        ])
+    let out = generate_cmd(&cfg, &faulty, 2)
         .env(
             "TGRASP_FAULT",
             "hang:mug:37,abort:hammer:130,hang:chess_pawn:200",
@@ -322,16 +307,7 @@ fn a_panicking_sample_is_recorded_and_counted() {
     let dir = scratch("panic");
     let cfg = write_config(&dir, CONFIG);
     let run = dir.join("run");
-    let out = Command::new(BIN)
-        .args([
-            "generate",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-            "--workers",
-            "1",
-        ])
+    let out = generate_cmd(&cfg, &run, 1)
         .env("TGRASP_FAULT", "panic:mug:5")
         .output()
         .unwrap();

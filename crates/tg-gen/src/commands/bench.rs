@@ -17,7 +17,7 @@ use crate::cli::BenchArgs;
 use crate::config::Config;
 use crate::plan;
 use crate::pool::{self, PoolOutcome};
-use crate::scan::{Counts, shard_files};
+use crate::scan::{self, Counts, shard_files};
 use crate::shard::ShardWriter;
 use crate::worker::CONFIG_FILE;
 
@@ -101,15 +101,13 @@ fn leg(config: &Config, dir: &Path, workers: usize) -> anyhow::Result<Leg> {
     std::fs::write(dir.join(CONFIG_FILE), c.to_toml()?)?;
     let objects = plan::objects(&c)?;
     let outcome = pool::run(dir, &c, &objects, Arc::new(AtomicBool::new(false)), false)?;
+    // Parts of a unit never overlap (each resumes after the last commit of the one
+    // before), so viable grasp records are the unique viable grasps.
     let mut counts = Counts::default();
-    let mut unique_viable = 0u64;
-    for (object, files) in shard_files(dir)? {
-        let r = object_records(&object, &files)?;
-        unique_viable += r.grasps.values().filter(|g| g.viable).count() as u64;
-        for f in &files {
-            counts.add(&crate::scan::summarise(&crate::shard::read_shard(f)?, &object).counts);
-        }
+    for s in scan::scan_run(dir)?.values().flatten() {
+        counts.add(&s.counts);
     }
+    let unique_viable = counts.viable;
     let samples = c.samples * objects.len() as u64;
     let cores = outcome.shape.0 * outcome.shape.1;
     let core_s = outcome.wall_s * cores as f64;

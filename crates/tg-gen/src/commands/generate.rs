@@ -72,8 +72,8 @@ pub struct Manifest {
     pub objects: std::collections::BTreeMap<String, ObjectManifest>,
     /// Totals.
     pub totals: Counts,
-    /// Every invocation so far.
-    pub runs: Vec<RunEntry>,
+    /// Every invocation so far ([`RunEntry`] each).
+    pub runs: Vec<serde_json::Value>,
 }
 
 /// Holds the run folder against a second generator; removed on drop.
@@ -250,21 +250,16 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     let show = std::io::stderr().is_terminal() && !args.json;
     let outcome = pool::run(&dir, &config, &objects, interrupt, show)?;
     let mut m = manifest(&dir, &config)?;
-    let mut runs = previous_runs(&dir);
-    runs.push(serde_json::to_value(RunEntry {
+    m.runs = previous_runs(&dir);
+    m.runs.push(serde_json::to_value(RunEntry {
         started_unix_s,
         resumed,
         pool: outcome.clone(),
     })?);
-    let mut value = serde_json::to_value(&m)?;
-    value["runs"] = serde_json::Value::Array(runs);
-    write_atomic(
-        &dir.join(MANIFEST_FILE),
-        serde_json::to_string_pretty(&value)?.as_bytes(),
-    )?;
-    m.runs.clear();
+    let text = serde_json::to_string_pretty(&m)?;
+    write_atomic(&dir.join(MANIFEST_FILE), text.as_bytes())?;
     if args.json {
-        crate::say!("{}", serde_json::to_string_pretty(&value)?);
+        crate::say!("{text}");
     } else {
         let t = &m.totals;
         crate::say!(

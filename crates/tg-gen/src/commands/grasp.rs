@@ -79,21 +79,33 @@ struct GraspOut {
     contacts: Vec<ContactOut>,
 }
 
+/// `N` numbers in [0, 1] from `a,b,..` (a point of a unit hypercube).
+pub fn unit_numbers<const N: usize>(text: &str, what: &str) -> anyhow::Result<[f64; N]> {
+    let v: [f64; N] = parse_list(text, what)?.try_into().map_err(|v: Vec<f64>| {
+        anyhow::anyhow!("{what} needs {N} numbers in [0, 1], got {}", v.len())
+    })?;
+    if let Some(bad) = v.iter().find(|x| !(0.0..=1.0).contains(*x)) {
+        bail!("{what}: {bad} is outside the unit interval");
+    }
+    Ok(v)
+}
+
+/// The parameterisation named by `--param`, with its name.
+pub fn parse_param(name: &str) -> anyhow::Result<(Parameterisation, &'static str)> {
+    Ok(match name {
+        "unbiased" => (Parameterisation::Unbiased, "unbiased"),
+        "minimal" => (Parameterisation::Minimal, "minimal"),
+        other => bail!("--param: '{other}' is not a parameterisation (unbiased or minimal)"),
+    })
+}
+
+/// Runs `tg-gen grasp`.
 pub fn run(args: &GraspArgs) -> anyhow::Result<()> {
     let mesh = load_object(&args.object, &args.scale)?;
     let mass = mass_properties(&mesh, args.density)?;
     let hand = load_hand(&args.hand, args.sidecar.as_deref())?;
-    let x: [f64; 6] = parse_list(&args.x, "--x")?
-        .try_into()
-        .map_err(|v: Vec<f64>| anyhow::anyhow!("--x needs 6 numbers in [0, 1], got {}", v.len()))?;
-    if let Some(bad) = x.iter().find(|v| !(0.0..=1.0).contains(*v)) {
-        bail!("--x: {bad} is outside the unit interval");
-    }
-    let (param, param_name) = match args.param.as_str() {
-        "unbiased" => (Parameterisation::Unbiased, "unbiased"),
-        "minimal" => (Parameterisation::Minimal, "minimal"),
-        other => bail!("--param: '{other}' is not a parameterisation (unbiased or minimal)"),
-    };
+    let x = unit_numbers::<6>(&args.x, "--x")?;
+    let (param, param_name) = parse_param(&args.param)?;
     let mapper = PregraspMapper::new(&mesh.tri, mass.center_of_mass, mass.max_radius_m)?;
     let pregrasp = mapper.map(param, &x);
     let sim = GraspSim::new(hand, GraspConfig::default())?;

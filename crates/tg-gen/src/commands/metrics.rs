@@ -24,12 +24,11 @@ use tg_core::lp::{LpSettings, LpStatus, Physics, UseLocation, e_h, e_i, u_tau};
 use tg_core::metrics::{
     Epsilon, EpsilonStatus, HullMode, MetricVector, epsilon, momentum_discharge, rotational_inertia,
 };
-use tg_core::sample::Parameterisation;
 use tg_core::task::{TaskConfig, TaskSet, viable};
 use tg_core::wrench::{ContactPoint, FrictionModel};
 
-use super::grasp::load_object;
-use super::hand::{load_hand, parse_list};
+use super::grasp::{load_object, parse_param, unit_numbers};
+use super::hand::load_hand;
 use crate::cli::MetricsArgs;
 
 /// The long help of `tg-gen metrics`, with the contacts file format.
@@ -801,17 +800,6 @@ fn load_tasks(path: Option<&Path>) -> anyhow::Result<TaskSet> {
     TaskSet::new(&config).map_err(|e| anyhow!("task file {}: {e}", path.display()))
 }
 
-/// `N` numbers in [0, 1] from `a,b,..`.
-fn unit_numbers<const N: usize>(text: &str, what: &str) -> anyhow::Result<[f64; N]> {
-    let v: [f64; N] = parse_list(text, what)?
-        .try_into()
-        .map_err(|v: Vec<f64>| anyhow!("{what} needs {N} numbers in [0, 1], got {}", v.len()))?;
-    if let Some(bad) = v.iter().find(|x| !(0.0..=1.0).contains(*x)) {
-        bail!("{what}: {bad} is outside the unit interval");
-    }
-    Ok(v)
-}
-
 /// Runs `tg-gen metrics`.
 pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
     let tasks = load_tasks(args.tasks.as_deref())?;
@@ -826,11 +814,7 @@ pub fn run(args: &MetricsArgs) -> anyhow::Result<()> {
 fn run_grasp(args: &MetricsArgs, object: &str, tasks: TaskSet) -> anyhow::Result<()> {
     let x_text = args.x.as_deref().context("--object needs --x")?;
     let x = unit_numbers::<6>(x_text, "--x")?;
-    let (param, param_name) = match args.param.as_str() {
-        "unbiased" => (Parameterisation::Unbiased, "unbiased"),
-        "minimal" => (Parameterisation::Minimal, "minimal"),
-        other => bail!("--param: '{other}' is not a parameterisation (unbiased or minimal)"),
-    };
+    let (param, param_name) = parse_param(&args.param)?;
     let request = match (&args.use_x, &args.use_dir) {
         (Some(t), _) => Some(UseRequest {
             mapping: UseMapping::Uniform,
