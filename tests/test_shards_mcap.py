@@ -25,9 +25,6 @@ unit_samples = 40
 commit_samples = 10
 uses_per_grasp = 3
 
-[physics]
-object_material = "rubber"
-
 [[objects]]
 path = "builtin:mug"
 
@@ -101,7 +98,7 @@ def test_every_field_of_both_record_kinds(run_dir: Path) -> None:
     labels = json.loads(meta["tgrasp"]["tasks"])
     grasps = [m for t, _, m in msgs if t == "/grasp"]
     uses = [m for t, _, m in msgs if t == "/use"]
-    assert grasps and uses, "a rubber mug gives viable grasps with use records"
+    assert grasps and uses, "the mug gives viable grasps with use records"
     by_index = {}
     for g in grasps:
         for f in GRASP_FIELDS:

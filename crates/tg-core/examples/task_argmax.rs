@@ -1,10 +1,10 @@
 //! Viable fraction and task argmax (thesis 6.1, 6.2 "direct optimisation") on the
 //! built-in objects with the Barrett hand.
 //!
-//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all] [MU]`: for
-//! every built-in object (or only OBJECT), with the metal-plastic friction coefficient
-//! MU (default GraspIt!'s 0.2, the thesis' assumption; 1.0 is GraspIt!'s BH8-280 rubber
-//! links on plastic), N random unbiased grasps (default 2000) from run
+//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all] [MATERIAL]`:
+//! for every built-in object (or only OBJECT), with the Barrett's links made of MATERIAL
+//! (default the hand file's rubber, mu = 1.0 on plastic; `metal` is the thesis' stated
+//! assumption, mu = 0.2), N random unbiased grasps (default 2000) from run
 //! seed 1, K = 8 uniform use locations per force-closure grasp. Prints per object the grasp
 //! outcomes, the force-closure and viable fractions, and for pick, cut and beat
 //! the argmax (grasp, use) pair, over viable grasps in the default mode and over all
@@ -89,11 +89,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let n: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(2000);
     let only = args.get(2).cloned().filter(|o| o != "all");
-    let mu: Option<f64> = args.get(3).map(|s| s.parse()).transpose()?;
-    let mut grasp_config = GraspConfig::default();
-    if let Some(mu) = mu {
-        grasp_config.friction.set("metal", "plastic", mu)?;
+    let mut hand = Hand::builtin("barrett")?;
+    if let Some(material) = args.get(3) {
+        hand = hand.with_material(material);
     }
+    let grasp_config = GraspConfig::default();
     let tasks = TaskSet::default();
     let mut total = (0u64, 0u64, 0u64);
     println!(
@@ -121,7 +121,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let tri = tg_core::objects::build(spec.name).ok_or("unknown object")?;
         let mesh = Mesh::from_trimesh(spec.name, tri)?;
-        let sim = GraspSim::new(Hand::builtin("barrett")?, grasp_config.clone())?;
+        let sim = GraspSim::new(hand.clone(), grasp_config.clone())?;
         let ev = Evaluator::new(mesh, sim, EvalConfig::default(), tasks.clone())?;
         let com = ev.mass().center_of_mass;
         let r_max = ev.mass().max_radius_m;

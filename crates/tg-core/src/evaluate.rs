@@ -654,12 +654,9 @@ mod tests {
 
     #[test]
     fn viable_grasps_get_consistent_use_records() {
-        // With metal-plastic mu = 0.2 epsilon stays below eq. 6.1's 0.15 on the built-ins
-        // (friction bounds the torque about any axis); GraspIt!'s rubber links (mu = 1 on
-        // plastic) make about half the mug's grasps viable.
-        let mut grasp = GraspConfig::default();
-        grasp.friction.set("metal", "plastic", 1.0).unwrap();
-        let ev = evaluator_with("mug", EvalConfig::default(), grasp);
+        // The Barrett's rubber links (mu = 1 on plastic) make about half the mug's grasps
+        // viable.
+        let ev = evaluator("mug", EvalConfig::default());
         let (found, seen) = viable_samples(&ev, 2, 300);
         assert!(!found.is_empty(), "no viable grasp in {seen} samples");
         let com = ev.mass().center_of_mass;

@@ -97,7 +97,9 @@ impl Default for LpSettings {
         Self {
             max_iter: 100,
             time_limit_s: 5.0,
-            tol: 1e-8,
+            // 1e-8 left values near 1e-3 (a U_tau of a two-contact grasp) 3e-6 relative
+            // from HiGHS' vertex; 1e-9 keeps them within 1e-6 for about 10% more time.
+            tol: 1e-9,
         }
     }
 }

@@ -2,7 +2,8 @@
 //! name), command-line overrides, and the resolved form recorded with the data.
 //!
 //! Defaults are the thesis' second round (6.1.1, round 2): unbiased pregrasps, the
-//! Barrett BH8-280, metal fingers on hard plastic (mu = 0.2, 5.3.3), 16 use locations
+//! Barrett BH8-280 with GraspIt!'s rubber links on hard plastic objects (mu = 1.0; the
+//! hand file says why not the thesis' stated metal, mu = 0.2), 16 use locations
 //! per viable grasp (about round 2's 91.3 M good samples over 5.7 M unique good
 //! grasps), the Table 6.2 thresholds, on the built-in objects.
 
@@ -55,13 +56,16 @@ pub struct PhysicsConfig {
     /// Friction cone of the LP metrics: `pyramid8` or `cone`.
     pub friction_model: FrictionModel,
     /// The object material of the friction table (the thesis: hard plastic).
-    pub object_material: ObjectMaterial,
+    pub object_material: Material,
+    /// Every hand link made of this material instead of the hand file's (the built-in
+    /// Barrett's is GraspIt!'s rubber; `metal` gives the thesis' stated mu = 0.2, 5.3.3).
+    pub hand_material: Option<Material>,
 }
 
-/// Object materials of GraspIt!'s friction table.
+/// Materials of GraspIt!'s friction table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum ObjectMaterial {
+pub enum Material {
     /// Glass.
     Glass,
     /// Metal.
@@ -76,7 +80,7 @@ pub enum ObjectMaterial {
     Stone,
 }
 
-impl ObjectMaterial {
+impl Material {
     /// The friction-table name.
     pub fn name(self) -> &'static str {
         match self {
@@ -99,7 +103,8 @@ impl Default for PhysicsConfig {
             f_max_n: p.f_max_n,
             alpha_impact_rad_s2: p.alpha_impact_rad_s2,
             friction_model: p.friction_model,
-            object_material: ObjectMaterial::Plastic,
+            object_material: Material::Plastic,
+            hand_material: None,
         }
     }
 }
@@ -346,6 +351,18 @@ mod tests {
         let c = Config::default();
         let text = c.to_toml().unwrap();
         assert_eq!(Config::from_toml(&text).unwrap(), c);
+    }
+
+    #[test]
+    fn hand_material_overrides_every_link() {
+        let c = Config::default();
+        let (hand, _) = crate::plan::hand(&c).unwrap();
+        assert!(hand.links().iter().all(|l| l.material == "rubber"));
+        let c = Config::from_toml("[physics]\nhand_material = \"metal\"\n").unwrap();
+        let (hand, _) = crate::plan::hand(&c).unwrap();
+        assert!(hand.links().iter().all(|l| l.material == "metal"));
+        let err = Config::from_toml("[physics]\nhand_material = \"steel\"\n").unwrap_err();
+        assert!(format!("{err:#}").contains("steel"), "{err:#}");
     }
 
     #[test]

@@ -171,7 +171,10 @@ pub fn hand(config: &Config) -> anyhow::Result<(Hand, String)> {
             other => bail!("unknown hand `{other}` (barrett, parallel-jaw, or a .toml/.urdf file)"),
         },
     };
-    let hand = crate::commands::load_hand(spec, config.hand_sidecar.as_deref())?;
+    let mut hand = crate::commands::load_hand(spec, config.hand_sidecar.as_deref())?;
+    if let Some(m) = config.physics.hand_material {
+        hand = hand.with_material(m.name());
+    }
     Ok((hand, text))
 }
 

@@ -244,7 +244,7 @@ fn grasp_maps_a_point_to_contacts() {
             .map(|x| x.as_f64().unwrap())
             .collect();
         assert!((n.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9);
-        assert_eq!(c["mu"], 0.2);
+        assert_eq!(c["mu"], 1.0, "rubber Barrett links on plastic");
         assert!(c["separation_m"].as_f64().unwrap().abs() <= 2e-4 + 1e-12);
     }
     // The palm started behind the aimed point and moved along the approach.

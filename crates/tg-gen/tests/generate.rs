@@ -429,11 +429,7 @@ fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
 #[test]
 fn best_and_export_read_the_run() {
     let dir = scratch("best");
-    // Rubber objects (metal-rubber mu = 1.0, GraspIt's table) make viable grasps common.
-    let cfg = write_config(
-        &dir,
-        &format!("{CONFIG}\n[physics]\nobject_material = \"rubber\"\n"),
-    );
+    let cfg = write_config(&dir, CONFIG);
     let run = dir.join("run");
     generate(&cfg, &run, 2);
     let r = records(&run);

@@ -392,7 +392,8 @@ fn user_tasks_come_from_a_task_file() {
     );
 }
 
-/// A force-closure grasp of the built-in chess pawn by the Barrett hand (mu = 0.2).
+/// A force-closure grasp of the built-in chess pawn by the Barrett hand (force closure
+/// already at mu = 0.2, so also at the rubber links' 1.0).
 const PAWN_X: &str = "0.463,0.373,0.139,0.867,0.006,0.503";
 
 #[test]
@@ -473,7 +474,7 @@ fn builtin_grasp_with_a_use_location_is_consistent() {
         "--object",
         "builtin:mug",
         "--x",
-        "0.3,0.2,0.7,0.5,0.5,0.5",
+        "0.9,0.2,0.7,0.5,0.5,0.5",
         "--json",
     ]);
     assert_eq!(v["grasp"]["force_closure"], false);
@@ -486,7 +487,7 @@ fn builtin_grasp_with_a_use_location_is_consistent() {
         "--object",
         "builtin:mug",
         "--x",
-        "0.3,0.2,0.7,0.5,0.5,0.5",
+        "0.9,0.2,0.7,0.5,0.5,0.5",
         "--use-x",
         "0.5,0.5",
         "--json",

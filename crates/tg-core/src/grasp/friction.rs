@@ -1,8 +1,9 @@
 //! Static friction coefficients between contact materials.
 //!
 //! The default table is GraspIt!'s (`World::setDefaults`, reference sheet section 5):
-//! seven materials, symmetric. The thesis assumes metal fingers on hard plastic objects
-//! (5.3.3), so the default contact has mu = 0.2.
+//! seven materials, symmetric. Objects are hard plastic by default (thesis 5.3.3); the
+//! built-in Barrett's links are rubber as in GraspIt!'s BH8-280 file (mu = 1.0 on
+//! plastic), and metal fingers as the thesis' prose assumes give mu = 0.2.
 
 use super::GraspError;
 

@@ -162,7 +162,9 @@ fn check_common(sim: &GraspSim, mesh: &TriMesh, out: &GraspOutcome) {
         assert!((c.point - c.hand_point).norm() < TAU + 1e-9, "{c:?}");
         assert!((c.normal.norm() - 1.0).abs() < 1e-9);
         assert!(c.triangle < mesh.triangles.len());
-        assert_eq!(c.mu, 0.2, "metal on plastic");
+        let material = &sim.hand().links()[c.link].material;
+        let want = crate::grasp::FrictionTable::graspit().lookup(material, "plastic");
+        assert_eq!(Some(c.mu), want.ok(), "{material} on plastic");
     }
     assert_eq!(out.link_poses.len(), sim.hand().links().len());
     let palm = Isometry3::from_parts(

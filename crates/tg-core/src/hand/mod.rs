@@ -386,6 +386,14 @@ impl Hand {
         urdf::parse(urdf, sidecar)
     }
 
+    /// The same hand with every link made of `material` (a friction-table name).
+    pub fn with_material(mut self, material: &str) -> Self {
+        for link in &mut self.links {
+            link.material = material.to_string();
+        }
+        self
+    }
+
     /// The hand's name.
     pub fn name(&self) -> &str {
         &self.name
