@@ -1,8 +1,9 @@
 //! Viable fraction and task argmax (thesis 6.1, 6.2 "direct optimisation") on the
 //! built-in objects with the Barrett hand.
 //!
-//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all] [MATERIAL]`:
-//! for every built-in object (or only OBJECT), with the Barrett's links made of MATERIAL
+//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all|FILE] [MATERIAL]`:
+//! for every built-in object (or only OBJECT, or a mesh FILE: PSB `.off` scaled to a
+//! 0.3 m longest side, others in metres), with the Barrett's links made of MATERIAL
 //! (default the hand file's rubber, mu = 1.0 on plastic; `metal` is the thesis' stated
 //! assumption, mu = 0.2), N random unbiased grasps (default 2000) from run
 //! seed 1, K = 8 uniform use locations per force-closure grasp. Prints per object the grasp
@@ -16,7 +17,7 @@ use nalgebra::{Point3, Vector3};
 use tg_core::evaluate::{EvalConfig, Evaluator, GraspRecord, UseRecord};
 use tg_core::grasp::{GraspConfig, GraspSim, GraspStatus};
 use tg_core::hand::Hand;
-use tg_core::mesh::Mesh;
+use tg_core::mesh::{Mesh, Scale};
 use tg_core::stream::Stream;
 use tg_core::task::{TaskSet, ThresholdMode};
 
@@ -115,12 +116,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "s"
     );
     let mut reports = Vec::new();
-    for spec in tg_core::objects::catalogue() {
-        if only.as_deref().is_some_and(|o| o != spec.name) {
-            continue;
+    let mut meshes = Vec::new();
+    match only.as_deref().map(std::path::Path::new) {
+        Some(path) if path.is_file() => {
+            // PSB .off files have no unit: a 0.3 m longest side, as the grasp sweep.
+            let scale = if path.extension().is_some_and(|e| e == "off") {
+                Scale::LongestSideM(0.3)
+            } else {
+                Scale::Factor(1.0)
+            };
+            meshes.push(Mesh::load(path, scale)?);
         }
-        let tri = tg_core::objects::build(spec.name).ok_or("unknown object")?;
-        let mesh = Mesh::from_trimesh(spec.name, tri)?;
+        _ => {
+            for spec in tg_core::objects::catalogue() {
+                if only.as_deref().is_none_or(|o| o == spec.name) {
+                    let tri = tg_core::objects::build(spec.name).ok_or("unknown object")?;
+                    meshes.push(Mesh::from_trimesh(spec.name, tri)?);
+                }
+            }
+        }
+    }
+    for mesh in meshes {
+        let name = mesh.name.clone();
         let sim = GraspSim::new(hand.clone(), grasp_config.clone())?;
         let ev = Evaluator::new(mesh, sim, EvalConfig::default(), tasks.clone())?;
         let com = ev.mass().center_of_mass;
@@ -182,7 +199,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         total.2 += viable;
         println!(
             "{:<17} {:>6} {:>5} {:>5} {:>5} {:>5} {:>6.2} {:>5} {:>7.4} {:>7.4} {:>6} {:>6} {:>6} {:>6.2} {:>6.1}",
-            spec.name,
+            name,
             ev.mesh().tri.triangles.len(),
             ok,
             missed,
@@ -198,7 +215,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * viable as f64 / n as f64,
             secs
         );
-        reports.push((spec.name, com, r_max, best));
+        reports.push((name.clone(), com, r_max, best));
     }
     println!(
         "all: {} grasps, force closure {:.2} %, viable {:.2} %",
