@@ -8,7 +8,12 @@
 //! samples after it are recomputed, identical thanks to the counter-based streams). A
 //! unit that fails twice at the same sample is rerun one sample per commit, and a
 //! sample that then fails a third time is skipped and recorded as a `crash` error.
+//! On resume, samples lost to a damaged chunk between two intact ones (a flipped bit
+//! on disk) are computed again into a part of their own, from the counters the intact
+//! chunk before them closes with; a part whose chunks cover the hole marks it repaired.
+//! Part numbers are handed out when a part is assigned, so no two parts share a file.
 
+use std::collections::BTreeMap;
 use std::io::{BufRead as _, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
@@ -84,7 +89,8 @@ struct Unit {
     start: u64,
     end: u64,
     progress: UnitProgress,
-    next_part: u32,
+    /// The part it writes: given out when it is assigned, so parts never collide.
+    part: u32,
     failures: (u64, u32),
     isolate: bool,
     skip: Vec<u64>,
@@ -95,7 +101,7 @@ impl Unit {
         Assignment {
             object: self.object,
             unit: self.unit,
-            part: self.next_part,
+            part: self.part,
             start: self.start,
             end: self.end,
             from: self.progress,
@@ -256,6 +262,8 @@ pub fn run(
     let mut next_fresh: Vec<u64> = vec![0; objects.len()];
     let mut assigned: Vec<u64> = vec![0; objects.len()];
     let mut finished_samples: Vec<u64> = vec![0; objects.len()];
+    // The next free part of every unit with shards.
+    let mut parts: BTreeMap<(usize, u64), u32> = BTreeMap::new();
     for (k, o) in objects.iter().enumerate() {
         let mut u = 0;
         loop {
@@ -272,18 +280,39 @@ pub fn run(
             });
             assigned[k] += end - start;
             finished_samples[k] += progress.next_index.saturating_sub(start);
+            parts.insert((k, u), state.next_part);
+            let fresh = |progress: UnitProgress, end: u64| Unit {
+                object: k,
+                unit: u,
+                start,
+                end,
+                progress,
+                part: 0,
+                failures: (u64::MAX, 0),
+                isolate: false,
+                skip: Vec::new(),
+            };
             if progress.next_index < end {
-                pending[k].push(Unit {
-                    object: k,
-                    unit: u,
-                    start,
-                    end,
-                    progress,
-                    next_part: state.next_part,
-                    failures: (u64::MAX, 0),
-                    isolate: false,
-                    skip: Vec::new(),
-                });
+                pending[k].push(fresh(progress, end));
+            }
+            // Samples lost to damaged chunks between intact ones are computed again
+            // into a part of their own (the counters at the hole make them identical).
+            let unit_parts: Vec<&scan::ShardSummary> = shards
+                .get(&o.name)
+                .into_iter()
+                .flatten()
+                .filter(|s| s.unit == Some(u))
+                .collect();
+            for hole in scan::open_holes(&unit_parts) {
+                let lost = hole.end.saturating_sub(hole.from.next_index);
+                finished_samples[k] = finished_samples[k].saturating_sub(lost);
+                tracing::info!(
+                    "{}: unit {u}: samples {}..{} were lost to a damaged chunk: computing them again",
+                    o.name,
+                    hole.from.next_index,
+                    hole.end
+                );
+                pending[k].push(fresh(hole.from, hole.end));
             }
             u += 1;
         }
@@ -331,7 +360,7 @@ pub fn run(
                 next_index: start,
                 ..UnitProgress::default()
             },
-            next_part: 0,
+            part: 0,
             failures: (u64::MAX, 0),
             isolate: false,
             skip: Vec::new(),
@@ -356,7 +385,10 @@ pub fn run(
                 .filter(|w| w.alive && w.ready && w.unit.is_none())
             {
                 match next_unit(&mut pending, &mut next_fresh, &mut assigned) {
-                    Some(u) => {
+                    Some(mut u) => {
+                        let next = parts.entry((u.object, u.unit)).or_insert(0);
+                        u.part = *next;
+                        *next += 1;
                         if w.order(&Order::Assign(u.assignment())) {
                             w.moved_at = Instant::now();
                             w.unit = Some(u);
@@ -425,7 +457,6 @@ pub fn run(
                             u.progress = progress;
                             if progress.next_index < u.end {
                                 // Stopped on order: resumable later.
-                                u.next_part += 1;
                                 pending[object].insert(0, u);
                             } else if object < bars.objects.len() {
                                 bars.objects[object].set_message(format!(
@@ -535,7 +566,7 @@ fn recover(
         return;
     };
     let name = &objects[u.object].name;
-    let path: PathBuf = plan::shard_path(run_dir, name, u.unit, u.next_part);
+    let path: PathBuf = plan::shard_path(run_dir, name, u.unit, u.part);
     if let Ok(c) = read_shard(&path)
         && let Some(p) = c.last_progress()
         && p.next_index >= u.progress.next_index
@@ -560,6 +591,5 @@ fn recover(
             u.isolate = true;
         }
     }
-    u.next_part += 1;
     pending[u.object].insert(0, u);
 }

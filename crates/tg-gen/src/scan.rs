@@ -95,6 +95,22 @@ pub struct ShardSummary {
     /// The unit's range from the markers.
     #[serde(skip)]
     pub range: Option<(u64, u64)>,
+    /// The sample ranges `[from, to)` its intact chunks cover, from their markers.
+    #[serde(skip)]
+    pub spans: Vec<(u64, u64)>,
+    /// Lost stretches in the middle of the part that can be computed again.
+    #[serde(skip)]
+    pub holes: Vec<Hole>,
+}
+
+/// Samples lost to a damaged chunk between intact ones: where they start, with the
+/// counters there (the intact chunk before closes with them), and where they end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hole {
+    /// The state at the first lost sample.
+    pub from: UnitProgress,
+    /// One past the last lost sample.
+    pub end: u64,
 }
 
 /// Summarises shard contents read from `path`.
@@ -117,7 +133,62 @@ pub fn summarise(c: &ShardContents, fallback_object: &str) -> ShardSummary {
         damaged: c.damaged.clone(),
         last: last.map(UnitProgress::from_pb),
         range: last.map(|p| (p.start_index, p.end_index)),
+        spans: c
+            .chunks
+            .iter()
+            .filter_map(|k| Some((k.open.as_ref()?.next_index, k.close.as_ref()?.next_index)))
+            .collect(),
+        holes: holes_of(c),
     }
+}
+
+/// The holes of `c`: damage whose lost range is bounded by intact chunks on both sides
+/// (a cut-off tail is what an ordinary resume continues from).
+fn holes_of(c: &ShardContents) -> Vec<Hole> {
+    c.damaged
+        .iter()
+        .filter_map(|d| {
+            let (start, end) = d.samples?;
+            if end == u64::MAX || start >= end {
+                return None;
+            }
+            let before = c
+                .chunks
+                .iter()
+                .filter_map(|k| k.close.as_ref())
+                .find(|p| p.next_index == start)?;
+            Some(Hole {
+                from: UnitProgress::from_pb(before),
+                end,
+            })
+        })
+        .collect()
+}
+
+/// The holes of one unit's parts that no part's intact chunks cover yet.
+pub fn open_holes(parts: &[&ShardSummary]) -> Vec<Hole> {
+    let mut spans: Vec<(u64, u64)> = parts.iter().flat_map(|p| p.spans.iter().copied()).collect();
+    spans.sort_unstable();
+    let covered = |from: u64, to: u64| {
+        let mut at = from;
+        for &(a, b) in &spans {
+            if a <= at && at < b {
+                at = b;
+            }
+            if at >= to {
+                return true;
+            }
+        }
+        at >= to
+    };
+    let mut out: Vec<Hole> = parts
+        .iter()
+        .flat_map(|p| p.holes.iter().copied())
+        .filter(|h| !covered(h.from.next_index, h.end))
+        .collect();
+    out.sort_by_key(|h| (h.from.next_index, h.end));
+    out.dedup_by_key(|h| (h.from.next_index, h.end));
+    out
 }
 
 /// The shard files under `dir/shards`, by object folder, sorted.

@@ -336,6 +336,7 @@ fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
     let cfg = write_config(&dir, CONFIG);
     let run = dir.join("run");
     generate(&cfg, &run, 2);
+    let undamaged = records(&run);
     let shard = largest_shard(&run);
     let bytes = std::fs::read(&shard).unwrap();
     let intact = tg_gen::shard::read_shard(&shard).unwrap();
@@ -423,6 +424,22 @@ fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
         .to_str()
         .unwrap();
     assert_eq!(merged[object]["damaged"].as_array().unwrap().len(), 1);
+
+    // Resume computes the lost samples again into a part of their own: the records are
+    // then exactly the undamaged run's, and a second resume finds nothing to do.
+    let parts = |run: &Path| {
+        shard_files(run)
+            .unwrap()
+            .values()
+            .map(Vec::len)
+            .sum::<usize>()
+    };
+    let before = parts(&run);
+    ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
+    assert_eq!(parts(&run), before + 1, "one repair part");
+    assert_same_records(&undamaged, &records(&run));
+    ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
+    assert_eq!(parts(&run), before + 1, "the hole is repaired once");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
