@@ -165,26 +165,29 @@ fn holes_of(c: &ShardContents) -> Vec<Hole> {
         .collect()
 }
 
-/// The holes of one unit's parts that no part's intact chunks cover yet.
-pub fn open_holes(parts: &[&ShardSummary]) -> Vec<Hole> {
+/// Whether the intact chunks of one unit's `parts` together hold every sample of
+/// `[from, to)`.
+pub fn covered(parts: &[&ShardSummary], from: u64, to: u64) -> bool {
     let mut spans: Vec<(u64, u64)> = parts.iter().flat_map(|p| p.spans.iter().copied()).collect();
     spans.sort_unstable();
-    let covered = |from: u64, to: u64| {
-        let mut at = from;
-        for &(a, b) in &spans {
-            if a <= at && at < b {
-                at = b;
-            }
-            if at >= to {
-                return true;
-            }
+    let mut at = from;
+    for (a, b) in spans {
+        if at >= to {
+            break;
         }
-        at >= to
-    };
+        if a <= at && at < b {
+            at = b;
+        }
+    }
+    at >= to
+}
+
+/// The holes of one unit's parts that no part's intact chunks cover yet.
+pub fn open_holes(parts: &[&ShardSummary]) -> Vec<Hole> {
     let mut out: Vec<Hole> = parts
         .iter()
         .flat_map(|p| p.holes.iter().copied())
-        .filter(|h| !covered(h.from.next_index, h.end))
+        .filter(|h| !covered(parts, h.from.next_index, h.end))
         .collect();
     out.sort_by_key(|h| (h.from.next_index, h.end));
     out.dedup_by_key(|h| (h.from.next_index, h.end));

@@ -434,10 +434,19 @@ fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
             .map(Vec::len)
             .sum::<usize>()
     };
+    let repaired = || {
+        let v: serde_json::Value =
+            serde_json::from_str(&ok(&tg(&["inspect", run.to_str().unwrap(), "--json"]))).unwrap();
+        let damaged = v["objects"][object]["damaged"].as_array().unwrap().clone();
+        assert_eq!(damaged.len(), 1, "{v}");
+        damaged[0]["repaired"].as_bool().unwrap()
+    };
+    assert!(!repaired());
     let before = parts(&run);
     ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
     assert_eq!(parts(&run), before + 1, "one repair part");
     assert_same_records(&undamaged, &records(&run));
+    assert!(repaired());
     ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
     assert_eq!(parts(&run), before + 1, "the hole is repaired once");
     let _ = std::fs::remove_dir_all(&dir);

@@ -29,7 +29,20 @@ pub struct ObjectReport {
     /// Bytes on disk.
     pub bytes: u64,
     /// Damaged stretches, with the shard they are in.
-    pub damaged: Vec<(String, Damage)>,
+    pub damaged: Vec<DamageEntry>,
+}
+
+/// A damaged stretch of one shard.
+#[derive(Debug, Clone, Serialize)]
+pub struct DamageEntry {
+    /// The shard.
+    pub shard: String,
+    /// Where and what.
+    #[serde(flatten)]
+    pub damage: Damage,
+    /// Whether other parts of the unit hold every lost sample again (`--resume`
+    /// computes holes again; a cut-off tail is continued).
+    pub repaired: bool,
 }
 
 /// Summaries of `shards`, grouped by object.
@@ -62,8 +75,23 @@ pub fn report(shards: &[ShardSummary]) -> BTreeMap<String, ObjectReport> {
                 None => (a, b),
             });
         }
+        let unit_parts: Vec<&ShardSummary> = shards
+            .iter()
+            .filter(|o| o.object == s.object && o.unit.is_some() && o.unit == s.unit)
+            .collect();
         for d in &s.damaged {
-            r.damaged.push((s.path.display().to_string(), d.clone()));
+            // A cut-off tail ends where the unit does.
+            let lost = d.samples.map(|(a, b)| match (b, s.range) {
+                (u64::MAX, Some((_, end))) => (a, end),
+                _ => (a, b),
+            });
+            let repaired =
+                lost.is_some_and(|(a, b)| b != u64::MAX && scan::covered(&unit_parts, a, b));
+            r.damaged.push(DamageEntry {
+                shard: s.path.display().to_string(),
+                damage: d.clone(),
+                repaired,
+            });
         }
     }
     for r in out.values_mut() {
@@ -134,7 +162,8 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
             r.unfinished_shards,
             r.bytes
         );
-        for (path, d) in &r.damaged {
+        for e in &r.damaged {
+            let (path, d) = (&e.shard, &e.damage);
             let samples = d
                 .samples
                 .map(|(a, b)| {
@@ -145,8 +174,13 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
                     }
                 })
                 .unwrap_or_default();
+            let repaired = if e.repaired {
+                " (every lost sample is in a later part)"
+            } else {
+                ""
+            };
             crate::say!(
-                "  damaged {path} bytes {}..{}{samples}: {}",
+                "  damaged {path} bytes {}..{}{samples}: {}{repaired}",
                 d.start_byte,
                 d.end_byte,
                 d.reason
