@@ -10,7 +10,8 @@
 //! sample that then fails a third time is skipped and recorded as a `crash` error.
 //! On resume, samples lost to a damaged chunk between two intact ones (a flipped bit
 //! on disk) are computed again into a part of their own, from the counters the intact
-//! chunk before them closes with; a part whose chunks cover the hole marks it repaired.
+//! chunk before them closes with (for a part's first chunk, the counters its metadata
+//! records as `resumed_from`); a part whose chunks cover the hole marks it repaired.
 //! Part numbers are handed out when a part is assigned, so no two parts share a file.
 
 use std::collections::BTreeMap;

@@ -152,15 +152,20 @@ fn holes_of(c: &ShardContents) -> Vec<Hole> {
             if end == u64::MAX || start >= end {
                 return None;
             }
-            let before = c
+            // The counters at the hole: the intact chunk before closes with them, or,
+            // for the first chunk, the part's metadata records them.
+            let from = c
                 .chunks
                 .iter()
                 .filter_map(|k| k.close.as_ref())
-                .find(|p| p.next_index == start)?;
-            Some(Hole {
-                from: UnitProgress::from_pb(before),
-                end,
-            })
+                .find(|p| p.next_index == start)
+                .map(UnitProgress::from_pb)
+                .or_else(|| {
+                    let m = c.meta("resumed_from")?;
+                    serde_json::from_str::<UnitProgress>(m).ok()
+                })
+                .filter(|p| p.next_index == start)?;
+            Some(Hole { from, end })
         })
         .collect()
 }

@@ -576,6 +576,10 @@ pub fn read_shard_bytes(path: &Path, data: &[u8]) -> ShardContents {
             mcap::records::op::METADATA => {
                 let mut c = Cursor::new(body);
                 if let (Some(name), Some(map)) = (c.string(), c.map()) {
+                    // Where the part starts: the lost range of a damaged first chunk.
+                    if name == METADATA_NAME && last_close.is_none() {
+                        last_close = map.get("resumed_at").and_then(|v| v.parse().ok());
+                    }
                     out.metadata.insert(name, map);
                 }
                 at = next;

@@ -293,6 +293,11 @@ impl Worker {
         put("start_index", a.start.to_string());
         put("end_index", a.end.to_string());
         put("resumed_at", a.from.next_index.to_string());
+        // The counters the part starts from: a damaged first chunk can be computed again.
+        put(
+            "resumed_from",
+            serde_json::to_string(&a.from).unwrap_or_default(),
+        );
         put("config", self.config.to_toml().unwrap_or_default());
         put("tgrasp_version", env!("CARGO_PKG_VERSION").to_string());
         put(

@@ -330,6 +330,22 @@ fn largest_shard(run: &Path) -> PathBuf {
     files.pop().unwrap()
 }
 
+/// Byte offsets of a finished shard's data chunks (after the definitions chunk), from
+/// the records' own framing.
+fn data_chunks(bytes: &[u8]) -> Vec<usize> {
+    let mut at = 8;
+    let mut out = Vec::new();
+    while bytes[at] != 0x0F {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == 0x06 {
+            out.push(at);
+        }
+        at += 9 + len;
+    }
+    out.remove(0);
+    out
+}
+
 #[test]
 fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
     let dir = scratch("damage");
@@ -343,20 +359,7 @@ fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
     assert!(intact.complete && intact.damaged.is_empty());
     assert!(intact.chunks.len() >= 4, "{} chunks", intact.chunks.len());
 
-    // The data chunks (after the definitions chunk), from the records' own framing.
-    let chunks: Vec<usize> = {
-        let mut at = 8;
-        let mut out = Vec::new();
-        while bytes[at] != 0x0F {
-            let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
-            if bytes[at] == 0x06 {
-                out.push(at);
-            }
-            at += 9 + len;
-        }
-        out.remove(0);
-        out
-    };
+    let chunks = data_chunks(&bytes);
     assert!(chunks.len() >= 4, "{} data chunks", chunks.len());
     let middle = chunks[chunks.len() / 2];
     // Truncated inside a middle chunk: a complete prefix, the rest reported as cut off.
@@ -449,6 +452,17 @@ fn truncated_and_bit_flipped_shards_are_reported_and_intact_chunks_kept() {
     assert!(repaired());
     ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
     assert_eq!(parts(&run), before + 1, "the hole is repaired once");
+
+    // A damaged first chunk: the part's metadata holds the counters it started from.
+    let mut first = std::fs::read(&shard).unwrap();
+    let at = data_chunks(&first)[0] + 9 + 60;
+    first[at] ^= 0x10;
+    std::fs::write(&shard, &first).unwrap();
+    let f = tg_gen::shard::read_shard(&shard).unwrap();
+    assert_eq!(f.damaged.len(), 2, "{:?}", f.damaged);
+    ok(&tg(&["generate", "--resume", run.to_str().unwrap()]));
+    assert_eq!(parts(&run), before + 2, "the first chunk is computed again");
+    assert_same_records(&undamaged, &records(&run));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
