@@ -64,14 +64,10 @@ fn expand(entry: &ObjectEntry, density: f64, out: &mut Vec<PlannedObject>) -> an
             })
             .collect();
         if specs.is_empty() {
-            let names: Vec<&str> = tg_core::objects::catalogue()
-                .iter()
-                .map(|s| s.name)
-                .collect();
             bail!(
                 "object {}: no such built-in object (expected builtin:* or one of {})",
                 entry.path,
-                names.join(", ")
+                builtin_names()
             );
         }
         let many = specs.len() > 1;
@@ -108,6 +104,15 @@ fn expand(entry: &ObjectEntry, density: f64, out: &mut Vec<PlannedObject>) -> an
         split: entry.split.clone(),
     });
     Ok(())
+}
+
+/// The built-in objects' names, comma-separated, for error messages.
+pub fn builtin_names() -> String {
+    let names: Vec<&str> = tg_core::objects::catalogue()
+        .iter()
+        .map(|s| s.name)
+        .collect();
+    names.join(", ")
 }
 
 impl PlannedObject {

@@ -266,6 +266,12 @@ pub fn run(
     // The next free part of every unit with shards.
     let mut parts: BTreeMap<(usize, u64), u32> = BTreeMap::new();
     for (k, o) in objects.iter().enumerate() {
+        let mut by_unit: BTreeMap<u64, Vec<&scan::ShardSummary>> = BTreeMap::new();
+        for s in shards.get(&o.name).into_iter().flatten() {
+            if let Some(unit) = s.unit {
+                by_unit.entry(unit).or_default().push(s);
+            }
+        }
         let mut u = 0;
         loop {
             if u >= units_per_object {
@@ -298,13 +304,8 @@ pub fn run(
             }
             // Samples lost to damaged chunks between intact ones are computed again
             // into a part of their own (the counters at the hole make them identical).
-            let unit_parts: Vec<&scan::ShardSummary> = shards
-                .get(&o.name)
-                .into_iter()
-                .flatten()
-                .filter(|s| s.unit == Some(u))
-                .collect();
-            for hole in scan::open_holes(&unit_parts) {
+            let unit_parts = by_unit.get(&u).map_or(&[][..], Vec::as_slice);
+            for hole in scan::open_holes(unit_parts) {
                 let lost = hole.end.saturating_sub(hole.from.next_index);
                 finished_samples[k] = finished_samples[k].saturating_sub(lost);
                 tracing::info!(

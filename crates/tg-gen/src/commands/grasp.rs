@@ -15,13 +15,9 @@ use crate::cli::GraspArgs;
 pub fn load_object(spec: &str, scale: &crate::cli::ScaleArgs) -> anyhow::Result<Mesh> {
     if let Some(name) = spec.strip_prefix("builtin:") {
         let tri = tg_core::objects::build(name).with_context(|| {
-            let names: Vec<&str> = tg_core::objects::catalogue()
-                .iter()
-                .map(|s| s.name)
-                .collect();
             format!(
                 "no built-in object '{name}' (expected one of: {})",
-                names.join(", ")
+                crate::plan::builtin_names()
             )
         })?;
         if scale.scale.is_some() || scale.size_m.is_some() {

@@ -75,10 +75,14 @@ pub fn report(shards: &[ShardSummary]) -> BTreeMap<String, ObjectReport> {
                 None => (a, b),
             });
         }
-        let unit_parts: Vec<&ShardSummary> = shards
-            .iter()
-            .filter(|o| o.object == s.object && o.unit.is_some() && o.unit == s.unit)
-            .collect();
+        let unit_parts: Vec<&ShardSummary> = if s.damaged.is_empty() {
+            Vec::new()
+        } else {
+            shards
+                .iter()
+                .filter(|o| o.object == s.object && o.unit.is_some() && o.unit == s.unit)
+                .collect()
+        };
         for d in &s.damaged {
             // A cut-off tail ends where the unit does.
             let lost = d.samples.map(|(a, b)| match (b, s.range) {
