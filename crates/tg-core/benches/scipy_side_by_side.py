@@ -7,7 +7,9 @@ For every problem (a real force-closure Barrett grasp with one use location, the
 format of tests/scipy_check.py) it times, averaged over all problems like the bench:
 
 * scipy.spatial.ConvexHull on the edge wrenches plus epsilon from its facet offsets
-  (the bench's `wrench_hull_qhull_only` and `epsilon_closure_lp_and_hull`);
+  (the bench's `wrench_hull_qhull_only` and `epsilon_closure_lp_and_hull`), with scipy's
+  default options (exact merging) and with `QJ` (joggle, the option tg-core and GraspIt!
+  use);
 * the six E_h LPs with scipy.optimize.linprog (HiGHS), the matrices built beforehand so
   only the solver calls are timed (`e_h_six_lps`);
 * E_i and U_tau the same way (`e_i_lp`, `u_tau_lp`), and their sum (the LP part of
@@ -110,12 +112,13 @@ def main():
     print(f"{len(cases)} problems, {contacts:.1f} contacts on average, scipy {__import__('scipy').__version__}")
     rows = [
         ("wrench_hull (ConvexHull)", per_problem_us(lambda e: ConvexHull(e), edges)),
+        ("wrench_hull (ConvexHull, QJ)", per_problem_us(lambda e: ConvexHull(e, qhull_options="QJ"), edges)),
         ("epsilon (ConvexHull + offsets)", per_problem_us(hull_eps, edges)),
         ("e_h_six_lps (6 x linprog)", per_problem_us(lambda b: [linprog(**p) for p in b[0]], built)),
         ("e_i_lp (linprog)", per_problem_us(lambda b: linprog(**b[1]), built)),
         ("u_tau_lp (linprog)", per_problem_us(lambda b: linprog(**b[2]), built)),
     ]
-    rows.append(("e_i + u_tau (2 x linprog)", rows[3][1] + rows[4][1]))
+    rows.append(("e_i + u_tau (2 x linprog)", rows[4][1] + rows[5][1]))
     for name, us in rows:
         print(f"{name:<34} {us:10.1f} us")
 

@@ -733,7 +733,7 @@ mod scipy_real_grasps {
     use crate::grasp::GraspConfig;
     use crate::hand::Hand;
     use crate::metrics::epsilon_of_wrenches;
-    use crate::metrics::scipy_check::{number, same, same_lp, v3};
+    use crate::metrics::scipy_check::{number, same, same_epsilon, same_lp, v3};
     use crate::wrench::{ContactFrame, FrictionModel, edge_wrenches};
     use serde_json::{Value, json};
 
@@ -858,7 +858,7 @@ mod scipy_real_grasps {
             if eps.value > 0.0 {
                 closure += 1;
             }
-            if !same(eps.value, their_eps, 1e-9) {
+            if !same_epsilon(eps.value, their_eps) {
                 failures.push(format!(
                     "{tag}: epsilon ours {} scipy {their_eps}",
                     eps.value

@@ -14,7 +14,7 @@
 //! are not force closure, never build a hull (thesis 5.3.4). The hull is qhull's
 //! re-entrant library, one instance per call: no global lock.
 
-use nalgebra::{DMatrix, Matrix6, Point3};
+use nalgebra::{DMatrix, Matrix6, Point3, SMatrix};
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
@@ -28,6 +28,14 @@ const CLOSURE_MARGIN_TOL: f64 = 1e-6;
 
 /// Wrench sets whose smallest / largest singular value is below this span less than 6-D.
 const RANK_TOL: f64 = 1e-9;
+
+/// Facets whose joggled distance from the origin is within this of the smallest are
+/// measured again without the joggle (wrench units; the joggle moves them ~1e-11).
+const JOGGLE_BAND: f64 = 1e-6;
+
+/// A hull simplex whose normal is shorter than this fraction of the product of its edge
+/// lengths (the Hadamard bound) is flat: it has no hyperplane of its own.
+const FLAT_SIMPLEX_TOL: f64 = 1e-9;
 
 /// Force closure as the closure LP decides it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -168,7 +176,10 @@ pub enum HullError {
     /// A wrench is NaN or infinite.
     #[error("a wrench is not finite")]
     NonFinite,
-    /// qhull failed (for example: the wrenches span less than 6-D).
+    /// The wrenches lie in an affine subspace of less than 6 dimensions: no 6-D hull.
+    #[error("the wrenches span less than 6-D (affinely)")]
+    Flat,
+    /// qhull failed.
     #[error("qhull: {0}")]
     Qhull(String),
 }
@@ -185,8 +196,19 @@ pub struct WrenchHull {
     pub facets: usize,
 }
 
-/// The 6-D convex hull of `wrenches` by qhull (options `Qt`: triangulated output, exact
-/// merges by default in 6-D; no joggle), facet distances from the origin and volume.
+/// The 6-D convex hull of `wrenches` by qhull (option `QJ`, as GraspIt!), facet distances
+/// from the origin and volume.
+///
+/// `QJ` joggles the input by about 1e-11 of its largest coordinate (qhull raises it
+/// tenfold after a precision error) instead of merging coplanar facets: every contact's
+/// edge wrenches lie in one 2-flat, so exact merging (scipy's default) spends most of its
+/// time there and, on about 1 in 50 real force-closure grasps, gives up with a precision
+/// error. qhull only chooses the facets: the volume and the facet distances near the
+/// minimum are computed from the original wrenches, so the numbers carry no joggle and
+/// equal exact qhull's to round-off. qhull's joggle draws from its own seeded generator,
+/// per qhull instance: deterministic and re-entrant. A set that spans less than 6-D
+/// affinely is refused first ([`HullError::Flat`]), as exact qhull refuses it, rather
+/// than measured as a joggled sliver.
 pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
     if wrenches.len() < 7 {
         return Err(HullError::TooFewPoints(wrenches.len()));
@@ -194,37 +216,47 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
     if !wrenches.iter().all(|w| w.iter().all(|x| x.is_finite())) {
         return Err(HullError::NonFinite);
     }
+    let centroid: Wrench = wrenches.iter().sum::<Wrench>() / wrenches.len() as f64;
+    let sv = DMatrix::from_fn(wrenches.len(), 6, |r, c| {
+        wrenches.get(r).map_or(0.0, |w| w[c] - centroid[c])
+    })
+    .singular_values();
+    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
+        (lo.min(e), hi.max(e))
+    });
+    if !(hi > 0.0 && lo / hi >= RANK_TOL) {
+        return Err(HullError::Flat);
+    }
     let coords: Vec<f64> = wrenches.iter().flat_map(|w| w.iter().copied()).collect();
     let qh = qhull::Qh::builder()
         .compute(true)
         .capture_stderr(true)
-        .qhull_args(["Qt"])
+        .qhull_args(["QJ"])
         .map_err(|e| HullError::Qhull(e.to_string()))?
         .build_managed(6, coords)
         .map_err(|e| HullError::Qhull(e.kind_text()))?;
 
-    // The volume is a sum of simplex volumes from an interior point (the centroid of
-    // the input), so it does not need the origin to be inside.
-    let centroid: Wrench = wrenches.iter().sum::<Wrench>() / wrenches.len() as f64;
-    let mut min_distance = f64::INFINITY;
-    let mut volume = 0.0;
-    let mut facets = 0;
-    for facet in qh.facets() {
-        facets += 1;
-        min_distance = min_distance.min(-facet.offset());
-        let Some(vertices) = facet.vertices() else {
-            return Err(HullError::Qhull("facet without vertices".into()));
-        };
-        let mut simplex = Matrix6::<f64>::zeros();
+    // qhull found the facets of the joggled points; the volume and the distance that
+    // decides epsilon are computed again from the original wrenches, so the joggle
+    // decides only which points form a facet, not a number. The volume is a sum of
+    // simplex volumes from an interior point (the centroid of the input), so it does not
+    // need the origin to be inside.
+    let corners_of = |facet: &qhull::Facet| -> Result<[Wrench; 6], HullError> {
+        let vertices = facet
+            .vertices()
+            .ok_or_else(|| HullError::Qhull("facet without vertices".into()))?;
+        let mut corners = [Wrench::zeros(); 6];
         let mut count = 0;
         for vertex in vertices.iter() {
-            let Some(point) = vertex.point() else {
-                return Err(HullError::Qhull("vertex without coordinates".into()));
+            let id = vertex
+                .point_id(&qh)
+                .map_err(|e| HullError::Qhull(e.kind_text()))?;
+            let point = usize::try_from(id).ok().and_then(|i| wrenches.get(i));
+            let Some(point) = point else {
+                return Err(HullError::Qhull(format!("vertex with point id {id}")));
             };
-            if count < 6 && point.len() == 6 {
-                for (r, x) in point.iter().enumerate() {
-                    simplex[(r, count)] = x - centroid[r];
-                }
+            if let Some(slot) = corners.get_mut(count) {
+                *slot = *point;
             }
             count += 1;
         }
@@ -233,7 +265,40 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
                 "non-simplicial facet with {count} vertices"
             )));
         }
+        Ok(corners)
+    };
+    let mut joggled_min = f64::INFINITY;
+    let mut volume = 0.0;
+    let mut facets = 0;
+    for facet in qh.facets() {
+        facets += 1;
+        joggled_min = joggled_min.min(-facet.offset());
+        let corners = corners_of(&facet)?;
+        let simplex = Matrix6::<f64>::from_fn(|r, c| corners[c][r] - centroid[r]);
         volume += det6(simplex).abs() / 720.0;
+    }
+    // The joggle moves a facet's distance by about 1e-11: only facets within the band
+    // of the joggled minimum can be the minimum, and their exact distances are
+    // computed. Should a facet have moved by more than a quarter of the band (qhull
+    // raised the joggle), every facet is computed again.
+    let mut min_distance = f64::INFINITY;
+    for everything in [false, true] {
+        let mut moved = 0.0f64;
+        for facet in qh.facets() {
+            let joggled = -facet.offset();
+            if !everything && joggled > joggled_min + JOGGLE_BAND {
+                continue;
+            }
+            // A simplex flat within its facet (joggled apart, e.g. four corners on one
+            // contact's friction-cone 2-flat) has no hyperplane of its own; the facet's
+            // other simplices carry it.
+            let exact = facet_distance(&corners_of(&facet)?, &centroid).unwrap_or(joggled);
+            moved = moved.max((exact - joggled).abs());
+            min_distance = min_distance.min(exact);
+        }
+        if moved <= 0.25 * JOGGLE_BAND {
+            break;
+        }
     }
     if facets == 0 || !min_distance.is_finite() {
         return Err(HullError::Qhull("empty hull".into()));
@@ -243,6 +308,32 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
         volume,
         facets,
     })
+}
+
+/// Signed distance from the origin to the hyperplane through the six `corners`, positive
+/// when the origin is on the same side as `inside`; `None` when the corners span less
+/// than a 5-flat (relative to their spread).
+fn facet_distance(corners: &[Wrench; 6], inside: &Wrench) -> Option<f64> {
+    // The normal is the vector of signed 5 x 5 minors of the edge matrix (the
+    // generalised cross product of the five edges from corner 0).
+    let edges = SMatrix::<f64, 5, 6>::from_fn(|r, c| corners[r + 1][c] - corners[0][c]);
+    let mut normal = Wrench::zeros();
+    for (c, n) in normal.iter_mut().enumerate() {
+        let minor = SMatrix::<f64, 5, 5>::from_fn(|r, k| edges[(r, if k < c { k } else { k + 1 })]);
+        let sign = if c % 2 == 0 { 1.0 } else { -1.0 };
+        *n = sign * minor.determinant();
+    }
+    let scale: f64 = edges.row_iter().map(|r| r.norm()).product();
+    let length = normal.norm();
+    if !length.is_finite() || length <= FLAT_SIMPLEX_TOL * scale {
+        return None;
+    }
+    let mut unit = normal / length;
+    // Outward: the interior point lies on the negative side.
+    if unit.dot(&(inside - corners[0])) > 0.0 {
+        unit = -unit;
+    }
+    Some(unit.dot(&corners[0]))
 }
 
 /// Determinant of a 6 x 6 matrix by Gaussian elimination with partial pivoting.
@@ -468,6 +559,7 @@ mod tests {
         // The L1 unit ball of R^6: facets x . s = 1 for s in {-1,1}^6, at distance
         // 1/sqrt(6); volume 2^6 / 6!.
         let cross: Vec<Wrench> = (0..6).flat_map(|k| [unit(k, 1.0), unit(k, -1.0)]).collect();
+        // Computed from the original points, not qhull's joggled copies (QJ).
         let h = wrench_hull(&cross).unwrap();
         assert!((h.min_distance - 1.0 / 6f64.sqrt()).abs() < 1e-12);
         assert!((h.volume - 64.0 / 720.0).abs() < 1e-12);
@@ -484,12 +576,17 @@ mod tests {
         let h = wrench_hull(&shifted).unwrap();
         assert!((h.min_distance + 1.0).abs() < 1e-12);
         assert!((h.volume - 64.0).abs() < 1e-9);
+        // Shifted by exactly 1 the origin lies on a facet: distance 0 to round-off, not
+        // the ~1e-11 of qhull's joggled points.
+        let touching: Vec<Wrench> = cube.iter().map(|w| w + unit(0, 1.0)).collect();
+        let h = wrench_hull(&touching).unwrap();
+        assert!(h.min_distance.abs() < 1e-15, "{}", h.min_distance);
         // Flat and too-small sets are errors, not panics.
         let flat: Vec<Wrench> = cube
             .iter()
             .map(|w| Wrench::from_fn(|k, _| if k == 5 { 0.0 } else { w[k] }))
             .collect();
-        assert!(matches!(wrench_hull(&flat), Err(HullError::Qhull(_))));
+        assert_eq!(wrench_hull(&flat), Err(HullError::Flat));
         assert_eq!(wrench_hull(&cross[..6]), Err(HullError::TooFewPoints(6)));
         let mut nan = cross.clone();
         nan[3][2] = f64::NAN;
@@ -849,6 +946,14 @@ pub(crate) mod scipy_check {
         (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(floor)
     }
 
+    /// Epsilon values agree to 1e-6 relative, or both put the origin on the hull's
+    /// boundary: a value within 1e-12 of zero has its sign decided by round-off (exact
+    /// qhull's as much as ours), so it agrees with -1, "not strictly inside".
+    pub(crate) fn same_epsilon(ours: f64, theirs: f64) -> bool {
+        let boundary = |e: f64| e == -1.0 || e.abs() <= 1e-12;
+        same(ours, theirs, 1e-9) || (boundary(ours) && boundary(theirs))
+    }
+
     pub(crate) fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
         let value = number(&theirs[0]);
         let status = theirs[1].as_str().unwrap_or("?");
@@ -969,7 +1074,7 @@ pub(crate) mod scipy_check {
             if eps.value > 0.0 {
                 closure += 1;
             }
-            if !same(eps.value, their_eps, 1e-9) {
+            if !same_epsilon(eps.value, their_eps) {
                 failures.push(format!(
                     "case {k}: epsilon ours {} scipy {their_eps}",
                     eps.value

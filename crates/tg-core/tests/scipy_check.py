@@ -39,11 +39,18 @@ def number(x):
 
 
 def hull_metrics(edges):
+    """epsilon and volume from scipy's exact hull; where exact qhull gives up on a
+    precision error, from its joggled hull ('QJ', GraspIt!'s option), as tg-core does."""
     pts = np.asarray(edges, dtype=float)
     try:
         hull = ConvexHull(pts)
     except (QhullError, ValueError):
-        return -1.0, 0.0
+        if np.linalg.matrix_rank(pts - pts.mean(axis=0), tol=1e-9 * np.abs(pts).max()) < 6:
+            return -1.0, 0.0
+        try:
+            hull = ConvexHull(pts, qhull_options="QJ")
+        except (QhullError, ValueError):
+            return -1.0, 0.0
     offsets = hull.equations[:, -1]
     eps = float(np.min(-offsets)) if np.all(offsets < 0) else -1.0
     return eps, float(hull.volume)
