@@ -19,7 +19,7 @@ use tg_core::grasp::{GraspConfig, GraspSim, GraspStatus};
 use tg_core::hand::Hand;
 use tg_core::mesh::{Mesh, Scale};
 use tg_core::stream::Stream;
-use tg_core::task::{TaskSet, ThresholdMode};
+use tg_core::task::{TaskConfig, TaskSet, ThresholdMode};
 
 const RUN_SEED: u64 = 1;
 
@@ -91,11 +91,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(2000);
     let only = args.get(2).cloned().filter(|o| o != "all");
     let mut hand = Hand::builtin("barrett")?;
-    if let Some(material) = args.get(3) {
+    if let Some(material) = args.get(3).filter(|m| *m != "-") {
         hand = hand.with_material(material);
     }
     let grasp_config = GraspConfig::default();
-    let tasks = TaskSet::default();
+    let tasks = match args.get(4) {
+        Some(t) => TaskSet::new(&TaskConfig {
+            u_g_threshold_per_m2: t.parse()?,
+            ..TaskConfig::default()
+        })?,
+        None => TaskSet::default(),
+    };
     let mut total = (0u64, 0u64, 0u64);
     println!(
         "{:<17} {:>6} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>7} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6}",
