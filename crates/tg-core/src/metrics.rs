@@ -202,8 +202,8 @@ pub struct WrenchHull {
 /// `QJ` joggles the input by about 1e-11 of its largest coordinate (qhull raises it
 /// tenfold after a precision error) instead of merging coplanar facets: every contact's
 /// edge wrenches lie in one 2-flat, so exact merging (scipy's default) spends most of its
-/// time there and, on about 1 in 50 real force-closure grasps, gives up with a precision
-/// error. qhull only chooses the facets: the volume and the facet distances near the
+/// time there, and now and then gives up on a real force-closure grasp with a precision
+/// error (one of the 49 of the scipy real-grasp check). qhull only chooses the facets: the volume and the facet distances near the
 /// minimum are computed from the original wrenches, so the numbers carry no joggle and
 /// equal exact qhull's to round-off. qhull's joggle draws from its own seeded generator,
 /// per qhull instance: deterministic and re-entrant. A set that spans less than 6-D
