@@ -203,12 +203,15 @@ pub struct WrenchHull {
 /// tenfold after a precision error) instead of merging coplanar facets: every contact's
 /// edge wrenches lie in one 2-flat, so exact merging (scipy's default) spends most of its
 /// time there, and now and then gives up on a real force-closure grasp with a precision
-/// error (one of the 49 of the scipy real-grasp check). qhull only chooses the facets: the volume and the facet distances near the
-/// minimum are computed from the original wrenches, so the numbers carry no joggle and
-/// equal exact qhull's to round-off. qhull's joggle draws from its own seeded generator,
-/// per qhull instance: deterministic and re-entrant. A set that spans less than 6-D
-/// affinely is refused first ([`HullError::Flat`]), as exact qhull refuses it, rather
-/// than measured as a joggled sliver.
+/// error (one of the 49 of the scipy real-grasp check). qhull only chooses the facets:
+/// the volume and the facet distances near the minimum are computed from the original
+/// wrenches, so the numbers carry no joggle and equal exact qhull's to round-off. A
+/// joggled simplex through a ridge of the true hull leans between the ridge's two
+/// facets, so its distance is never below the nearer one's: the joggle cannot make
+/// epsilon smaller. qhull's joggle draws from its own seeded generator, per qhull
+/// instance: deterministic and re-entrant. A set that spans less than 6-D affinely is
+/// refused first ([`HullError::Flat`]), as exact qhull refuses it, rather than measured
+/// as a joggled sliver.
 pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
     if wrenches.len() < 7 {
         return Err(HullError::TooFewPoints(wrenches.len()));
