@@ -1,11 +1,12 @@
 //! Viable fraction and task argmax (thesis 6.1, 6.2 "direct optimisation") on the
 //! built-in objects with the Barrett hand.
 //!
-//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all|FILE] [MATERIAL]`:
+//! `cargo run --release -p tg-core --example task_argmax -- [N] [OBJECT|all|FILE] [MATERIAL|-] [TAU_UG]`:
 //! for every built-in object (or only OBJECT, or a mesh FILE: PSB `.off` scaled to a
 //! 0.3 m longest side, others in metres), with the Barrett's links made of MATERIAL
 //! (default the hand file's rubber, mu = 1.0 on plastic; `metal` is the thesis' stated
-//! assumption, mu = 0.2), N random unbiased grasps (default 2000) from run
+//! assumption, mu = 0.2; `-` keeps it), with cut's U_g threshold TAU_UG in 1/m^2 (default
+//! the library's), N random unbiased grasps (default 2000) from run
 //! seed 1, K = 8 uniform use locations per force-closure grasp. Prints per object the grasp
 //! outcomes, the force-closure and viable fractions, and for pick, cut and beat
 //! the argmax (grasp, use) pair, over viable grasps in the default mode and over all

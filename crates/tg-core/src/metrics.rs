@@ -79,13 +79,7 @@ pub fn force_closure_test(wrenches: &[Wrench], settings: &LpSettings) -> Closure
     if m < 7 || !wrenches.iter().all(|w| w.iter().all(|x| x.is_finite())) {
         return no(LpStatus::Infeasible);
     }
-    // Singular values of the m x 6 matrix itself (not of its Gram matrix, whose
-    // eigenvalues would square the round-off of an exactly 5-D set up to ~1e-8).
-    let sv = DMatrix::from_fn(m, 6, |r, c| wrenches.get(r).map_or(0.0, |w| w[c])).singular_values();
-    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
-        (lo.min(e), hi.max(e))
-    });
-    let rank_ratio = if hi > 0.0 { lo / hi } else { 0.0 };
+    let rank_ratio = spread_ratio(wrenches, &Wrench::zeros());
     if rank_ratio < RANK_TOL {
         return ClosureTest {
             rank_ratio,
@@ -220,14 +214,8 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
         return Err(HullError::NonFinite);
     }
     let centroid: Wrench = wrenches.iter().sum::<Wrench>() / wrenches.len() as f64;
-    let sv = DMatrix::from_fn(wrenches.len(), 6, |r, c| {
-        wrenches.get(r).map_or(0.0, |w| w[c] - centroid[c])
-    })
-    .singular_values();
-    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
-        (lo.min(e), hi.max(e))
-    });
-    if !(hi > 0.0 && lo / hi >= RANK_TOL) {
+    let ratio = spread_ratio(wrenches, &centroid);
+    if ratio.is_nan() || ratio < RANK_TOL {
         return Err(HullError::Flat);
     }
     let coords: Vec<f64> = wrenches.iter().flat_map(|w| w.iter().copied()).collect();
@@ -311,6 +299,21 @@ pub fn wrench_hull(wrenches: &[Wrench]) -> Result<WrenchHull, HullError> {
         volume,
         facets,
     })
+}
+
+/// Smallest over largest singular value of the `m x 6` matrix of `wrenches - about`
+/// (0 when all are equal): below [`RANK_TOL`] they span less than 6-D about `about`.
+fn spread_ratio(wrenches: &[Wrench], about: &Wrench) -> f64 {
+    // Singular values of the matrix itself, not of its Gram matrix, whose eigenvalues
+    // would square the round-off of an exactly 5-D set up to ~1e-8.
+    let sv = DMatrix::from_fn(wrenches.len(), 6, |r, c| {
+        wrenches.get(r).map_or(0.0, |w| w[c] - about[c])
+    })
+    .singular_values();
+    let (lo, hi) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
+        (lo.min(e), hi.max(e))
+    });
+    if hi > 0.0 { lo / hi } else { 0.0 }
 }
 
 /// Signed distance from the origin to the hyperplane through the six `corners`, positive
