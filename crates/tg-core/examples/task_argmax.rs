@@ -12,7 +12,12 @@
 //! the argmax (grasp, use) pair, over viable grasps in the default mode and over all
 //! force-closure grasps (cut and beat in the `no_robustness` mode), with its metrics and where it
 //! grips: the contact centroid's and the wrist axis' distance from the centre of mass,
-//! and for blades the use point's distance from the nearest cutting edge.
+//! and for blades the use point's distance from the nearest cutting edge. For blades it
+//! also prints the best cut use (`no_robustness`, force closure) in each region of the
+//! blade, as the thesis compared them when it excluded the handle (6.2.2): `handle`
+//! (behind the heel, the plane of the cutting edge's first vertex), `heel` (that plane),
+//! `bevel` (within [`BEVEL_BAND_M`] of the cutting edge), `spine` (outward normal along
+//! +y, the back of a single-edged blade), `flat` (normal along +-z) and `other`.
 
 use nalgebra::{Point3, Vector3};
 use tg_core::evaluate::{EvalConfig, Evaluator, GraspRecord, UseRecord};
@@ -71,6 +76,52 @@ fn edge_distance(name: &str, p: &Point3<f64>) -> Option<f64> {
             ))
         })
         .reduce(f64::min)
+}
+
+/// Uses this close to the cutting edge count as on the bevel (m): the built-in blades'
+/// bevels are 3.8 to 5.6 mm wide.
+const BEVEL_BAND_M: f64 = 3e-3;
+
+/// The blade regions of [`blade_region`], in print order.
+const REGIONS: [&str; 7] = ["bevel", "spine", "flat", "heel", "handle", "tip", "other"];
+
+/// The x of the heel (the cutting edge's first vertex) and of the tip, for blades.
+fn blade_span(name: &str) -> Option<(f64, f64)> {
+    let built = tg_core::objects::build_detailed(name)?;
+    let xs: Vec<f64> = built
+        .cutting_edges
+        .iter()
+        .flatten()
+        .filter_map(|&v| built.mesh.vertices.get(v as usize).map(|p| p.x))
+        .collect();
+    let lo = xs.iter().copied().reduce(f64::min)?;
+    let hi = xs.iter().copied().reduce(f64::max)?;
+    Some((lo, hi))
+}
+
+/// Which region of a blade (see the module doc) a use point with outward normal `n` is in.
+fn blade_region(
+    name: &str,
+    (heel, tip): (f64, f64),
+    p: &Point3<f64>,
+    n: &Vector3<f64>,
+) -> &'static str {
+    let edge = edge_distance(name, p).unwrap_or(f64::INFINITY);
+    if p.x < heel - 1e-4 {
+        "handle"
+    } else if p.x <= heel + 1e-4 {
+        "heel"
+    } else if edge <= BEVEL_BAND_M {
+        "bevel"
+    } else if p.x > tip - 1e-4 {
+        "tip"
+    } else if n.y > 0.9 {
+        "spine"
+    } else if n.z.abs() > 0.9 {
+        "flat"
+    } else {
+        "other"
+    }
 }
 
 fn centroid(g: &GraspRecord) -> Option<Point3<f64>> {
@@ -155,6 +206,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // Of the force-closure grasps: epsilon values, and how many pass each half of eq. 6.1.
         let (mut fc_eps, mut eps_ok, mut e_h_ok) = (Vec::new(), 0u64, 0u64);
         let mut best: [Option<Best>; 6] = Default::default();
+        let span = blade_span(&name);
+        let mut regions: [(usize, Option<Best>); REGIONS.len()] = Default::default();
         for i in 0..n {
             // evaluate_sample's stream layout, but use locations for every force-closure
             // grasp, so that tasks can also be ranked without the viable filter.
@@ -181,6 +234,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for k in 0..USES {
                 let [a, b] = stream.unit_point::<2>();
                 let u = ev.evaluate_use(&grasp, &ev.use_mapper().uniform(a, b), k)?;
+                if let Some(span) = span {
+                    let region = blade_region(&name, span, &u.point, &u.normal_out);
+                    let v = u
+                        .score(ev.tasks(), "cut", ThresholdMode::NoRobustness)
+                        .unwrap_or(f64::NEG_INFINITY);
+                    if let Some((count, slot)) = REGIONS
+                        .iter()
+                        .position(|r| *r == region)
+                        .and_then(|i| regions.get_mut(i))
+                    {
+                        *count += 1;
+                        if v > f64::NEG_INFINITY && slot.as_ref().is_none_or(|b| v > b.value) {
+                            *slot = Some(Best {
+                                value: v,
+                                sample: i,
+                                grasp: grasp.clone(),
+                                use_record: u.clone(),
+                            });
+                        }
+                    }
+                }
                 for (slot, (task, mode, viable_only)) in best.iter_mut().zip(RANKINGS) {
                     if viable_only && !grasp.viable {
                         continue;
@@ -222,7 +296,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * viable as f64 / n as f64,
             secs
         );
-        reports.push((name.clone(), com, r_max, best));
+        reports.push((name.clone(), com, r_max, best, regions));
     }
     println!(
         "all: {} grasps, force closure {:.2} %, viable {:.2} %",
@@ -230,7 +304,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * total.1 as f64 / total.0.max(1) as f64,
         100.0 * total.2 as f64 / total.0.max(1) as f64
     );
-    for (name, com, r_max, best) in &reports {
+    for (name, com, r_max, best, regions) in &reports {
         println!("\n{name}: max radius {:.1} mm", r_max * 1e3);
         for ((task, mode, viable_only), b) in RANKINGS.iter().zip(best) {
             let over = if *viable_only {
@@ -268,6 +342,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 u.point.x * 1e3,
                 u.point.y * 1e3,
                 u.point.z * 1e3,
+            );
+        }
+        if regions.iter().any(|(count, _)| *count > 0) {
+            println!("  best cut use by blade region [no_robustness, force closure]:");
+        }
+        for (region, (count, b)) in REGIONS.iter().zip(regions) {
+            let Some(b) = b else {
+                if *count > 0 {
+                    println!("    {region:<7} {count:>5} uses, none feasible");
+                }
+                continue;
+            };
+            let u = &b.use_record;
+            let edge = edge_distance(name, &u.point).unwrap_or(f64::NAN);
+            println!(
+                "    {region:<7} {count:>5} uses, best U_tau={:.2} sample={} eps={:.3} U_g={:.3e} edge_dist={:.2}mm use=({:.1},{:.1},{:.1})mm normal=({:.2},{:.2},{:.2})",
+                b.value,
+                b.sample,
+                b.grasp.epsilon.value,
+                u.u_g,
+                edge * 1e3,
+                u.point.x * 1e3,
+                u.point.y * 1e3,
+                u.point.z * 1e3,
+                u.normal_out.x,
+                u.normal_out.y,
+                u.normal_out.z,
             );
         }
     }
