@@ -35,6 +35,12 @@
 //! triangle, so a geometrically sharp edge reads like a cylinder of radius of a
 //! few h (U_g of order 1/h²): U_g ranks edges by sharpness at the mesh's
 //! resolution, it does not measure a true edge radius below it.
+//!
+//! **At a physical scale.** [`patch_geometry`] fits the same quadric to the surface
+//! within a given radius of the use point (area-weighted, in the patch's mean-normal
+//! frame) instead of the one-ring's vertices: it reads the shape, not the mesh, and a
+//! wedge by its angle. The generator uses it by default (2 mm, see [`crate::task`] for
+//! why the one-ring could not tell a knife's cutting edge from its spine or handle).
 
 use nalgebra::{Matrix3, Matrix6, Point3, SMatrix, SVector, Vector3, Vector6};
 
@@ -102,6 +108,9 @@ pub enum CurvatureError {
         /// The distinct vertices found.
         neighbours: usize,
     },
+    /// The patch radius is not a positive finite length.
+    #[error("patch radius {0} m is not a positive finite length")]
+    BadRadius(f64),
     /// The fit gave a non-finite value (coordinates too large to square).
     #[error("the quadric fit overflowed (coordinates too large)")]
     NonFiniteResult,
@@ -125,7 +134,7 @@ pub struct LocalGeometry {
     pub k2: f64,
     /// U_g = (k1 − k2)² in 1/m² (thesis 5.3.3.1, (λ1 − λ2)²).
     pub u_g: f64,
-    /// How many distinct vertices the fit used.
+    /// How many points the fit used (distinct vertices, or a patch's area samples).
     pub neighbours: usize,
     /// Root-mean-square distance along the normal of the vertices from the fitted quadric (m).
     pub residual_m: f64,
@@ -329,37 +338,274 @@ pub fn local_geometry(
     }
     let scale = 1.0 / radius;
 
+    let points = || {
+        vertices.iter().map(|&v| {
+            let (phi, w) = frame.basis(mesh, v, scale);
+            (phi, w, 1.0)
+        })
+    };
+    fit_quadric(points, radius, vertices.len())
+}
+
+/// The local geometry of `mesh` at a use point from the surface within `radius_m` of it.
+///
+/// The same quadric fit and U_g as [`local_geometry`] (thesis 5.3.3.1), with two
+/// changes that make it measure the surface rather than its tessellation:
+/// - **the neighbourhood is a ball**: the connected piece of surface within `radius_m`
+///   of `point` that holds `triangle` (triangles reached through shared vertices while
+///   they come within the radius), integrated by area: each triangle is split into four
+///   until its pieces are under a tenth of the radius across, and every piece whose
+///   centroid lies in the ball adds that centroid with its area as weight;
+/// - **the frame is the patch's mean normal** (the area-weighted sum of its triangle
+///   normals, turned to agree with `normal`), so that at a wedge the height is measured
+///   along the bisector and the two faces read as the sharp ridge they are (in one
+///   face's own frame the other face folds back under it and a wedge reads blunt).
+///
+/// So U_g does not depend on the mesh's resolution: a cylinder of radius R > `radius_m`
+/// scores about 1/R², a plane and a sphere 0, and a wedge edge of opening angle θ
+/// about (c(θ) / `radius_m`)² with c growing as the wedge sharpens; a piece of surface
+/// that is flat within the ball scores 0 however finely it is meshed. Cost: the
+/// patch's triangles plus a few hundred weighted points; allocates.
+pub fn patch_geometry(
+    mesh: &TriMesh,
+    adj: &VertexTriangles,
+    triangle: usize,
+    point: &Point3<f64>,
+    normal: &Vector3<f64>,
+    radius_m: f64,
+) -> Result<LocalGeometry, CurvatureError> {
+    if adj.vertex_count() != mesh.vertices.len() || adj.triangle_count() != mesh.triangles.len() {
+        return Err(CurvatureError::AdjacencyMismatch {
+            adj_vertices: adj.vertex_count(),
+            adj_triangles: adj.triangle_count(),
+            mesh_vertices: mesh.vertices.len(),
+            mesh_triangles: mesh.triangles.len(),
+        });
+    }
+    if triangle >= mesh.triangles.len() {
+        return Err(CurvatureError::TriangleOutOfRange {
+            triangle,
+            count: mesh.triangles.len(),
+        });
+    }
+    if !point.coords.iter().all(|x| x.is_finite()) {
+        return Err(CurvatureError::NonFiniteInput { what: "point" });
+    }
+    if !normal.iter().all(|x| x.is_finite()) {
+        return Err(CurvatureError::NonFiniteInput { what: "normal" });
+    }
+    if !(radius_m.is_finite() && radius_m > 0.0) {
+        return Err(CurvatureError::BadRadius(radius_m));
+    }
+    let largest = normal.amax();
+    if largest == 0.0 {
+        return Err(CurvatureError::ZeroNormal);
+    }
+    let given = (normal / largest).normalize();
+
+    // The patch: breadth first through shared vertices, in a fixed order.
+    let corners_of = |t: usize| -> Result<[Point3<f64>; 3], CurvatureError> {
+        let tri = mesh
+            .triangles
+            .get(t)
+            .ok_or(CurvatureError::TriangleOutOfRange {
+                triangle: t,
+                count: mesh.triangles.len(),
+            })?;
+        let mut out = [Point3::origin(); 3];
+        for (slot, &v) in out.iter_mut().zip(tri) {
+            *slot = *mesh
+                .vertices
+                .get(v as usize)
+                .filter(|p| p.coords.iter().all(|x| x.is_finite()))
+                .ok_or(CurvatureError::InvalidVertex {
+                    triangle: t,
+                    vertex: v as usize,
+                })?;
+        }
+        Ok(out)
+    };
+    let mut seen: std::collections::HashSet<usize> = std::collections::HashSet::new();
+    let mut queue = std::collections::VecDeque::from([triangle]);
+    seen.insert(triangle);
+    let mut samples: Vec<(Point3<f64>, f64)> = Vec::new();
+    let mut normal_sum = Vector3::zeros();
+    let leaf = PATCH_LEAF_FRACTION * radius_m;
+    while let Some(t) = queue.pop_front() {
+        let [a, b, c] = corners_of(t)?;
+        if t != triangle && distance_to_triangle(point, &a, &b, &c) > radius_m {
+            continue;
+        }
+        let area_normal = (b - a).cross(&(c - a)) * 0.5;
+        let area = area_normal.norm();
+        if area > 0.0 {
+            let before = samples.len();
+            sample_in_ball(point, radius_m, leaf, [a, b, c], 0, &mut samples);
+            let inside: f64 = samples
+                .get(before..)
+                .map_or(0.0, |s| s.iter().map(|x| x.1).sum());
+            normal_sum += area_normal * (inside / area);
+        }
+        if seen.len() >= PATCH_MAX_TRIANGLES {
+            continue;
+        }
+        if let Some(tri) = mesh.triangles.get(t) {
+            for &v in tri {
+                for &u in adj.triangles_of(v as usize) {
+                    let u = u as usize;
+                    if seen.len() < PATCH_MAX_TRIANGLES && seen.insert(u) {
+                        queue.push_back(u);
+                    }
+                }
+            }
+        }
+    }
+    let ez = match normal_sum.try_normalize(1e-300) {
+        Some(n) if n.dot(&given) >= 0.0 => n,
+        Some(n) => -n,
+        None => given,
+    };
+    let frame = Frame::new(point, &ez);
+    let scale = 1.0 / radius_m;
+    let points = || {
+        samples.iter().map(|(q, weight)| {
+            let d = (q - frame.origin) * scale;
+            let (u, v, w) = (d.dot(&frame.ex), d.dot(&frame.ey), d.dot(&frame.ez));
+            (
+                Vector6::new(0.5 * u * u, u * v, 0.5 * v * v, u, v, 1.0),
+                w,
+                *weight * scale * scale,
+            )
+        })
+    };
+    fit_quadric(points, radius_m, samples.len())
+}
+
+/// Pieces of a patch are split until they are under this fraction of the radius across.
+const PATCH_LEAF_FRACTION: f64 = 0.1;
+
+/// Deepest split of one triangle (a 1 m triangle reaches 0.2 mm pieces at depth 13).
+const PATCH_MAX_DEPTH: u32 = 24;
+
+/// At most this many triangles are visited for one patch, so no mesh can make it slow.
+const PATCH_MAX_TRIANGLES: usize = 50_000;
+
+/// Adds to `out` the centroid and area of every piece of `tri`, split in four until
+/// under `leaf` across, whose centroid lies within `r` of `p`.
+fn sample_in_ball(
+    p: &Point3<f64>,
+    r: f64,
+    leaf: f64,
+    tri: [Point3<f64>; 3],
+    depth: u32,
+    out: &mut Vec<(Point3<f64>, f64)>,
+) {
+    let [a, b, c] = tri;
+    let centroid = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+    let reach = (a - centroid)
+        .norm()
+        .max((b - centroid).norm())
+        .max((c - centroid).norm());
+    let gap = (centroid - p).norm();
+    if gap - reach > r {
+        return;
+    }
+    if 2.0 * reach <= leaf || depth >= PATCH_MAX_DEPTH {
+        if gap <= r {
+            out.push((centroid, 0.5 * (b - a).cross(&(c - a)).norm()));
+        }
+        return;
+    }
+    let (ab, bc, ca) = (
+        Point3::from((a.coords + b.coords) / 2.0),
+        Point3::from((b.coords + c.coords) / 2.0),
+        Point3::from((c.coords + a.coords) / 2.0),
+    );
+    for piece in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
+        sample_in_ball(p, r, leaf, piece, depth + 1, out);
+    }
+}
+
+/// Distance from `p` to the triangle `abc` (its closest point by Voronoi regions).
+fn distance_to_triangle(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>, c: &Point3<f64>) -> f64 {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.norm();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.norm();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let t = d1 / (d1 - d3);
+        return (p - (a + ab * t)).norm();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.norm();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let t = d2 / (d2 - d6);
+        return (p - (a + ac * t)).norm();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (p - (b + (c - b) * t)).norm();
+    }
+    let denom = va + vb + vc;
+    if denom.abs() < f64::MIN_POSITIVE {
+        // A degenerate triangle: the nearest of its corners bounds nothing better.
+        return ap.norm().min(bp.norm()).min(cp.norm());
+    }
+    let (v, w) = (vb / denom, vc / denom);
+    (p - (a + ab * v + ac * w)).norm()
+}
+
+/// Fits the quadric to weighted points `(basis, height, weight)` in units of `radius`
+/// and reads the principal curvatures off its Hessian (thesis 5.3.3.1).
+fn fit_quadric<I: Iterator<Item = (Vector6<f64>, f64, f64)>>(
+    points: impl Fn() -> I,
+    radius: f64,
+    count: usize,
+) -> Result<LocalGeometry, CurvatureError> {
+    let scale = 1.0 / radius;
     let mut normal_matrix = Matrix6::<f64>::zeros();
     let mut rhs = Vector6::<f64>::zeros();
-    for &v in vertices {
-        let (phi, w) = frame.basis(mesh, v, scale);
-        normal_matrix += phi * phi.transpose();
-        rhs += phi * w;
+    let mut total_weight = 0.0;
+    for (phi, w, weight) in points() {
+        normal_matrix += phi * phi.transpose() * weight;
+        rhs += phi * (w * weight);
+        total_weight += weight;
     }
 
-    let (fit, coefficients) = match solve_spd(&normal_matrix, &rhs).filter(|_| vertices.len() >= 6)
-    {
+    let (fit, coefficients) = match solve_spd(&normal_matrix, &rhs).filter(|_| count >= 6) {
         Some(beta) => (Fit::Full, beta),
         None => {
             let block: Matrix3<f64> = normal_matrix.fixed_view::<3, 3>(0, 0).into_owned();
             let top: Vector3<f64> = rhs.fixed_rows::<3>(0).into_owned();
             let beta = solve_spd(&block, &top)
-                .filter(|_| vertices.len() >= 3)
-                .ok_or(CurvatureError::Degenerate {
-                    neighbours: vertices.len(),
-                })?;
+                .filter(|_| count >= 3)
+                .ok_or(CurvatureError::Degenerate { neighbours: count })?;
             let mut full = Vector6::zeros();
             full.fixed_rows_mut::<3>(0).copy_from(&beta);
             (Fit::TangentQuadric, full)
         }
     };
 
-    let mut squared = 0.0;
-    for &v in vertices {
-        let (phi, w) = frame.basis(mesh, v, scale);
-        squared += (w - phi.dot(&coefficients)).powi(2);
-    }
-    let residual_m = (squared / vertices.len() as f64).sqrt() * radius;
+    let squared: f64 = points()
+        .map(|(phi, w, weight)| weight * (w - phi.dot(&coefficients)).powi(2))
+        .sum();
+    let residual_m = if total_weight > 0.0 {
+        (squared / total_weight).sqrt() * radius
+    } else {
+        f64::NAN
+    };
 
     // Back to metres: w = z/r, u = x/r, so z = (A/r) x²/2 + ...; the Hessian is [[a, b], [b, c]].
     let a = coefficients[0] * scale;
@@ -372,7 +618,7 @@ pub fn local_geometry(
         k2: mean - half_gap,
         // thesis 5.3.3.1: U_g = (λ1 − λ2)², with λ1 − λ2 = 2·half_gap.
         u_g: 4.0 * half_gap * half_gap,
-        neighbours: vertices.len(),
+        neighbours: count,
         residual_m,
         fit,
     };
@@ -929,6 +1175,118 @@ mod tests {
         ));
     }
 
+    /// U_g of the ball patch at `p`, with the nearest triangle as the use triangle.
+    fn patch_at(mesh: &TriMesh, adj: &VertexTriangles, p: &Point3<f64>, radius: f64) -> f64 {
+        let dist = |t: usize| {
+            let [a, b, c] = mesh.corners(t);
+            distance_to_triangle(p, &a, &b, &c)
+        };
+        let t = (0..mesh.triangles.len())
+            .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))
+            .unwrap();
+        patch_geometry(mesh, adj, t, p, &mesh.area_normal(t), radius)
+            .unwrap()
+            .u_g
+    }
+
+    #[test]
+    fn patch_is_flat_on_a_plane_and_nearly_umbilic_on_a_sphere() {
+        let mut rng = SplitMix(21);
+        let flat = plane(20, 0.01, 0.6, &mut rng);
+        let adj = VertexTriangles::new(&flat);
+        for _ in 0..20 {
+            let p = Point3::new(
+                0.05 + 0.1 * rng.next_f64(),
+                0.05 + 0.1 * rng.next_f64(),
+                0.0,
+            );
+            let u = patch_at(&flat, &adj, &p, 0.02);
+            assert!(u * 0.02 * 0.02 < 1e-12, "plane {u}");
+        }
+        let r = 0.05;
+        let ball = icosphere(r, 4);
+        let adj = VertexTriangles::new(&ball);
+        for k in 0..20 {
+            let t = (k * 97) % ball.triangles.len();
+            let p = point_on(&ball, t, &mut rng);
+            let u = patch_at(&ball, &adj, &p, 0.01);
+            assert!(u * r * r < 0.05, "sphere {u} vs 1/R^2 = {}", 1.0 / (r * r));
+        }
+    }
+
+    #[test]
+    fn patch_cylinder_scores_inverse_radius_squared_at_any_resolution() {
+        let r = 0.01;
+        for sectors in [24, 96, 384] {
+            let mesh = cylinder(r, 0.06, sectors, 30);
+            let adj = VertexTriangles::new(&mesh);
+            for k in 0..8 {
+                let a = 0.37 + 0.71 * k as f64;
+                let p = Point3::new(0.03, r * a.cos(), r * a.sin());
+                let u = patch_at(&mesh, &adj, &p, 0.003);
+                // 24 facets are 2.6 mm wide, near the patch's size; finer ones converge
+                // to 1 + O(radius^2 / R^2) (1.035 here).
+                let tol = if sectors < 96 { 0.2 } else { 0.05 };
+                assert!(
+                    (u * r * r - 1.0).abs() < tol,
+                    "{sectors} sectors: {}",
+                    u * r * r
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn patch_wedge_reads_by_its_angle_not_by_its_mesh() {
+        // Wedges along x with the apex edge at y = z = 0, as in the one-ring test above,
+        // their sides cut in 4 (pieces 12.5 mm wide) or 64 (0.8 mm) across.
+        let radius = 0.002;
+        let edge_u_g = |apex_deg: f64, pieces: usize| {
+            let half = (apex_deg / 2.0f64).to_radians();
+            let depth = 0.05;
+            let corners = [
+                (0.0, 0.0),
+                (depth, depth * half.tan()),
+                (depth, -depth * half.tan()),
+            ];
+            let mesh = prism(&subdivided_triangle(corners, pieces), 0.1, 40);
+            let adj = VertexTriangles::new(&mesh);
+            patch_at(&mesh, &adj, &Point3::new(0.0512, 0.0, 0.0), radius)
+        };
+        let mut sharp_vs_blunt = Vec::new();
+        for apex in [20.0, 90.0] {
+            let (coarse, fine) = (edge_u_g(apex, 4), edge_u_g(apex, 64));
+            assert!(
+                (coarse / fine - 1.0).abs() < 0.2,
+                "{apex}°: {coarse} (coarse) vs {fine} (fine)"
+            );
+            sharp_vs_blunt.push(fine);
+        }
+        // A 20 degree edge scores far above a right angle, and a right angle far above a
+        // cylinder of the patch's own radius.
+        assert!(
+            sharp_vs_blunt[0] > 10.0 * sharp_vs_blunt[1],
+            "{sharp_vs_blunt:?}"
+        );
+        assert!(
+            sharp_vs_blunt[1] > 1.0 / (radius * radius),
+            "{sharp_vs_blunt:?}"
+        );
+    }
+
+    #[test]
+    fn patch_rejects_a_bad_radius() {
+        let mesh = cylinder(0.01, 0.06, 24, 10);
+        let adj = VertexTriangles::new(&mesh);
+        let p = point_on(&mesh, 3, &mut SplitMix(1));
+        for bad in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                patch_geometry(&mesh, &adj, 3, &p, &mesh.area_normal(3), bad),
+                Err(CurvatureError::BadRadius(_))
+            ));
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
 
@@ -954,6 +1312,28 @@ mod tests {
             prop_assert!(close(gs.u_g * s * s, g.u_g, unit * unit), "{} vs {}", gs.u_g * s * s, g.u_g);
             prop_assert!(close(gs.k1 * s, g.k1, unit) && close(gs.k2 * s, g.k2, unit));
             prop_assert!(close(gs.residual_m / s, g.residual_m, 0.03));
+            prop_assert_eq!(gs.neighbours, g.neighbours);
+        }
+
+        #[test]
+        fn scaling_the_mesh_and_radius_by_s_scales_the_patch_u_g_by_one_over_s_squared(
+            s in 1e-3f64..1e3,
+            seed in any::<u64>(),
+        ) {
+            let base = cylinder(0.03, 0.2, 40, 30);
+            let adj = VertexTriangles::new(&base);
+            let mut rng = SplitMix(seed);
+            let t = rng.below(base.triangles.len());
+            let p = point_on(&base, t, &mut rng);
+            let n = base.area_normal(t);
+            let scaled = TriMesh {
+                vertices: base.vertices.iter().map(|v| v * s).collect(),
+                triangles: base.triangles.clone(),
+            };
+            let g = patch_geometry(&base, &adj, t, &p, &n, 0.004).unwrap();
+            let gs = patch_geometry(&scaled, &adj, t, &(p * s), &n, 0.004 * s).unwrap();
+            let unit = 1.0 / 0.03;
+            prop_assert!((gs.u_g * s * s - g.u_g).abs() <= 1e-6 * unit * unit, "{} vs {}", gs.u_g * s * s, g.u_g);
             prop_assert_eq!(gs.neighbours, g.neighbours);
         }
     }

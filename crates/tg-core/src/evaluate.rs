@@ -28,7 +28,7 @@
 
 use nalgebra::{Point3, Vector3};
 
-use crate::curvature::{CurvatureError, VertexTriangles, local_geometry};
+use crate::curvature::{CurvatureError, VertexTriangles, local_geometry, patch_geometry};
 use crate::grasp::{Contact, GraspError, GraspObject, GraspSim, GraspStatus};
 use crate::lp::{LpError, LpSettings, LpStatus, Physics, UseLocation, e_h, e_i, u_tau};
 use crate::mass::{DEFAULT_DENSITY_KG_M3, MassError, MassProperties, mass_properties};
@@ -72,6 +72,18 @@ pub struct EvalConfig {
     pub use_mapping: UseMapping,
     /// K: use locations per viable grasp.
     pub uses_per_grasp: usize,
+    /// U_g's neighbourhood: the surface within this radius of the use point (m,
+    /// [`crate::curvature::patch_geometry`]), or with 0 the thesis' one-ring of the use
+    /// triangle ([`crate::curvature::local_geometry`]), which reads the mesh's resolution.
+    #[serde(default = "default_u_g_radius")]
+    pub u_g_radius_m: f64,
+}
+
+/// U_g's default patch radius, 2 mm (see [`crate::task`] for how it was chosen).
+pub const DEFAULT_U_G_RADIUS_M: f64 = 2e-3;
+
+fn default_u_g_radius() -> f64 {
+    DEFAULT_U_G_RADIUS_M
 }
 
 impl Default for EvalConfig {
@@ -84,6 +96,7 @@ impl Default for EvalConfig {
             param: Parameterisation::Unbiased,
             use_mapping: UseMapping::Uniform,
             uses_per_grasp: 8,
+            u_g_radius_m: DEFAULT_U_G_RADIUS_M,
         }
     }
 }
@@ -310,6 +323,9 @@ impl Evaluator {
         config: EvalConfig,
         tasks: TaskSet,
     ) -> Result<Self, EvalError> {
+        if !(config.u_g_radius_m.is_finite() && config.u_g_radius_m >= 0.0) {
+            return Err(CurvatureError::BadRadius(config.u_g_radius_m).into());
+        }
         let mass = mass_properties(&mesh, config.density_kg_m3)?;
         let com = mass.center_of_mass;
         let sampler = SurfaceSampler::new(&mesh.tri)?;
@@ -470,13 +486,14 @@ impl Evaluator {
             &self.config.lp,
         )?;
         let delta = momentum_discharge(&com, &at.point, &at.normal, &approach);
-        let u_g = match local_geometry(
-            &self.mesh.tri,
-            &self.adjacency,
-            at.triangle,
-            &at.point,
-            &at.normal,
-        ) {
+        let (tri, adj) = (&self.mesh.tri, &self.adjacency);
+        let geometry = if self.config.u_g_radius_m > 0.0 {
+            let r = self.config.u_g_radius_m;
+            patch_geometry(tri, adj, at.triangle, &at.point, &at.normal, r)
+        } else {
+            local_geometry(tri, adj, at.triangle, &at.point, &at.normal)
+        };
+        let u_g = match geometry {
             Ok(g) => g.u_g,
             // A neighbourhood that fixes no quadric has no defined U_g: cut reads NaN as -inf.
             Err(CurvatureError::Degenerate { .. } | CurvatureError::NonFiniteResult) => f64::NAN,

@@ -20,34 +20,47 @@
 //! **Viable** (eq. 6.1): `eps > 0.15` and `sum E_h < 250`, both strict; NaN is not viable.
 //!
 //! **The U_g threshold in our units.** The thesis' tau_U_g = 10 was in the units of its
-//! (unit-less) Princeton meshes; ours is in 1/m^2 and was re-derived on the built-in
-//! kitchen_knife, meat_cleaver and paring_knife. On each, U_g
-//! ([`crate::curvature::local_geometry`], the triangle's outward area normal) was taken at
-//! four points of every triangle (the centroid and the three points with barycentric
-//! weights (0.8, 0.1, 0.1) and permutations) of two populations:
-//! - *edge*: the triangles with a segment of the cutting edge
-//!   ([`crate::objects::build_detailed`]'s `cutting_edges`) as one of their sides: the two
-//!   bevel faces at the edge, 208 triangles, 832 points;
-//! - *flat blade face*: the blade's triangles (beyond the heel) whose normal is within
-//!   2.6 degrees of +-z and whose U_g stencil (every triangle sharing a vertex) is all such
-//!   triangles too, 2440 triangles, 9760 points. Flat-side triangles whose stencil reaches
-//!   across the 90 degree spine corner or the shoulder crease of the bevel do see a
-//!   crease (up to 9e5 1/m^2 on the paring knife's narrow spine), as U_g should.
+//! (unit-less) Princeton meshes and of its U_g, a quadric fitted to the one-ring of the
+//! use triangle. That U_g reads the tessellation: at a sharp edge it scales like 1/h^2
+//! with the mesh spacing h, and in the use triangle's own frame the far bevel of a wedge
+//! folds back under the near one, so on the built-in knives a 20 degree cutting edge read
+//! about 1e4 1/m^2, below the 2 mm spine (1e6), the fused heel's slivers (up to 1e11) and
+//! the handles' rounded corners (1e4), and cut's argmax went to the handle, the spine or
+//! the heel (measured with the `task_argmax` example's per-region report: edge uses lost
+//! on 4 of the 5 blades). So our U_g is fitted to the surface within
+//! [`crate::evaluate::DEFAULT_U_G_RADIUS_M`] = 2 mm of the use point, in the patch's
+//! mean-normal frame ([`crate::curvature::patch_geometry`]): it measures the shape at the
+//! scale of a cut, not the mesh (the thesis' one-ring stays available with radius 0,
+//! with its own threshold, 50 1/m^2 on these meshes). 2 mm is about the width of a knife's
+//! spine and a tenth of a handle: small enough that a use point must be on the edge to
+//! see it, large enough to span any bevel triangle's width across the edge.
 //!
-//! Measured over the three blades together (1/m^2): edge min 688 (the cleaver's front
-//! corner, where the edge meets the square front), 5th percentile 9.5e3, median 1.1e4,
-//! max 9.0e6; flat faces median 2.7e-4, 99th percentile 0.25, max 0.49 (the blades
-//! thin toward the tip, so their sides are not quite planes). The threshold is the
-//! geometric mean of the edge's 5th and the faces' 99th percentile, 48.9, rounded to
-//! [`U_G_CUT_THRESHOLD_PER_M2`] = 50: every edge point passes (by a factor of 14 at the
-//! worst) and every flat face point fails (by a factor of 100); a test asserts both. For
-//! scale, a cylinder of radius R scores 1/R^2, so curved surfaces of radius under 14 cm
-//! pass too (the wine bottle's median triangle scores about 7e2): U_g alone does not
-//! single out blades, as the thesis found (5.3.5, 6.2.2). The value is tied to the
-//! built-ins' resolution: at an edge U_g scales like 1/h^2 with the mesh spacing h (see
-//! [`crate::curvature`]; here h is 3 to 6 mm along the edge and 2 to 3 mm across the
-//! bevel at the heel, less toward the tip), so meshes of another resolution need their
-//! own threshold ([`TaskConfig::u_g_threshold_per_m2`]).
+//! The threshold was derived on the built-in kitchen_knife, meat_cleaver and paring_knife
+//! with three populations (the test below recomputes them):
+//! - *edge*: points of the triangles at the cutting edge
+//!   ([`crate::objects::build_detailed`]'s `cutting_edges`) within 0.25 mm of it (a 13 x 13
+//!   barycentric grid per triangle) and the edge's segment midpoints, 6974 points;
+//! - *flat blade face*: the centroid and three off-centre points of every blade triangle
+//!   whose normal is within 2.6 degrees of +-z and whose 2 mm patch meets only such
+//!   triangles, 5628 points;
+//! - *the rest*: the centroid of every other triangle more than 3 mm from the edge and
+//!   20 mm from the tip (the spine, the heel, the handle, the bevel's upper part), 4655
+//!   points. The last 2 cm before a tip are left out: there a blade narrows to a point
+//!   and is as sharp as its edge.
+//!
+//! Measured (1/m^2): edge min 2.4e8 (the cleaver's front corner, where the edge meets the
+//! square front), 5th percentiles 4.1e8 to 1.4e9, medians 5.3e8 to 1.7e9; flat faces max
+//! 1.5; the rest: medians 1.5e3 to 5.2e3, 99th percentiles 1.1e6 to 8.4e6, max 8.3e7 (the
+//! kitchen knife's spine 22 mm from its tip). [`U_G_CUT_THRESHOLD_PER_M2`] = 1e8 lies
+//! between the rest's maximum and the edge's minimum: every edge point passes (by 2.4x at
+//! the worst), every flat face point fails, and so does every spine, heel and handle
+//! point (by 1.2x at the worst, by 12x at the rest's 99th percentile); a test asserts all
+//! three. With it, cut's argmax over 5000 unbiased Barrett grasps per blade (the
+//! `task_argmax` example, `no_robustness` mode) lies on the cutting edge of every
+//! built-in blade: kitchen knife 0.03 mm from the edge line, paring knife 0.51 mm,
+//! cleaver 0.97 mm, dagger 0.46 mm, sword 1.18 mm. The value holds for any mesh that
+//! resolves the shape at 2 mm; a patch radius of another size needs its own threshold
+//! ([`TaskConfig::u_g_threshold_per_m2`]), as U_g scales like 1/radius^2 at an edge.
 //!
 //! **User tasks** ([`TaskSpec`]) give a requirement and a score as expressions over the
 //! metric names, compiled once ([`Expr`]) and evaluated without allocation:
@@ -74,8 +87,8 @@ use std::fmt;
 
 use crate::metrics::MetricVector;
 
-/// The cut threshold on U_g in 1/m^2 (Table 6.2's tau_U_g = 10 re-derived for metres; see the module doc).
-pub const U_G_CUT_THRESHOLD_PER_M2: f64 = 50.0;
+/// The cut threshold on U_g in 1/m^2 for the default 2 mm patch (Table 6.2's tau_U_g = 10 re-derived; see the module doc).
+pub const U_G_CUT_THRESHOLD_PER_M2: f64 = 1e8;
 
 /// tau_eps of the viable-grasp test (thesis eq. 6.1).
 pub const VIABLE_EPS: f64 = 0.15;
@@ -1365,7 +1378,7 @@ mod tests {
             e_h: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
             delta: 0.97,
             u_tau: 12.0,
-            u_g: 1e4,
+            u_g: 5e8,
         }
     }
 
@@ -1568,7 +1581,7 @@ mod tests {
             ("E_h_sum", 21.0),
             ("E_h3 + E_h[5]", 10.0),
             ("delta * U_tau", 0.97 * 12.0),
-            ("U_g", 1e4),
+            ("U_g", 5e8),
             ("tau_eps + tau_delta", 0.3 + 0.95),
             ("tau_U_g", U_G_CUT_THRESHOLD_PER_M2),
             ("min(3, eps, 7)", 0.4),
@@ -1928,81 +1941,148 @@ mod tests {
         }
     }
 
-    /// Every triangle of the two U_g populations of a blade: (edge, flat face) values at
-    /// the centroid and three off-centre points of each triangle.
-    fn blade_populations(name: &str) -> (Vec<f64>, Vec<f64>) {
-        use crate::curvature::{VertexTriangles, local_geometry};
+    /// The U_g populations of a blade with the default patch radius: `edge`, points of the
+    /// triangles at the cutting edge within [`EDGE_BAND_M`] of it (up to 24 per triangle)
+    /// and the edge's segment midpoints; `face`, the centroid and three off-centre points
+    /// of every flat blade-face triangle whose patch stays on its face; `rest`, the
+    /// centroid of every other triangle farther than 1.5 patch radii from the edge and
+    /// [`TIP_BAND_M`] from the tip (spine, heel, handle, the rest of the bevel), with its
+    /// centroid.
+    #[allow(clippy::type_complexity)]
+    fn blade_populations(name: &str) -> (Vec<f64>, Vec<f64>, Vec<(f64, nalgebra::Point3<f64>)>) {
+        use crate::curvature::{VertexTriangles, patch_geometry};
+        use crate::evaluate::DEFAULT_U_G_RADIUS_M as R;
+        use nalgebra::Point3;
         let built = crate::objects::build_detailed(name).unwrap();
         let mesh = &built.mesh;
         let adj = VertexTriangles::new(mesh);
-        let mut segments = std::collections::HashSet::new();
-        let mut heel_x = INF;
+        let mut segments = Vec::new();
         for chain in &built.cutting_edges {
             for w in chain.windows(2) {
-                segments.insert((w[0].min(w[1]), w[0].max(w[1])));
-            }
-            for &v in chain {
-                heel_x = heel_x.min(mesh.vertices[v as usize].x);
+                segments.push((w[0].min(w[1]), w[0].max(w[1])));
             }
         }
         assert!(!segments.is_empty(), "{name} has no cutting edge");
+        let vx = |v: u32| mesh.vertices[v as usize];
+        let heel_x = segments
+            .iter()
+            .map(|s| vx(s.0).x.min(vx(s.1).x))
+            .fold(INF, f64::min);
+        let tip_x = segments
+            .iter()
+            .map(|s| vx(s.0).x.max(vx(s.1).x))
+            .fold(-INF, f64::max);
+        let edge_distance = |p: &Point3<f64>| {
+            segments
+                .iter()
+                .map(|&(a, b)| {
+                    let (a, b) = (vx(a), vx(b));
+                    let ab = b - a;
+                    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                    (p - (a + ab * t)).norm()
+                })
+                .fold(INF, f64::min)
+        };
         let n = mesh.triangles.len();
         let normals: Vec<_> = (0..n).map(|t| mesh.area_normal(t)).collect();
-        let flat: Vec<bool> = (0..n)
+        let u_g = |t: usize, p: &Point3<f64>| {
+            patch_geometry(mesh, &adj, t, p, &normals[t], R)
+                .unwrap()
+                .u_g
+        };
+        let centroid = |t: usize| {
+            let c = mesh.corners(t);
+            Point3::from((c[0].coords + c[1].coords + c[2].coords) / 3.0)
+        };
+        let reach: Vec<f64> = (0..n)
             .map(|t| {
-                let c = mesh.corners(t);
-                let centroid_x = (c[0].x + c[1].x + c[2].x) / 3.0;
-                centroid_x > heel_x && normals[t].normalize().z.abs() > 0.999
+                let m = centroid(t);
+                mesh.corners(t)
+                    .iter()
+                    .map(|q| (q - m).norm())
+                    .fold(0.0, f64::max)
             })
             .collect();
-        let (mut edge, mut face) = (Vec::new(), Vec::new());
+        let flat: Vec<bool> = (0..n)
+            .map(|t| centroid(t).x > heel_x && normals[t].normalize().z.abs() > 0.999)
+            .collect();
+        let (mut edge, mut face, mut rest) = (Vec::new(), Vec::new(), Vec::new());
         for (t, tri) in mesh.triangles.iter().enumerate() {
             let on_edge = (0..3).any(|k| {
                 let (a, b) = (tri[k], tri[(k + 1) % 3]);
                 segments.contains(&(a.min(b), a.max(b)))
             });
-            let on_face = flat[t]
-                && tri.iter().all(|&v| {
-                    adj.triangles_of(v as usize)
-                        .iter()
-                        .all(|&u| flat[u as usize])
-                });
-            if !on_edge && !on_face {
+            let c = mesh.corners(t);
+            let at = |w: [f64; 3]| {
+                Point3::from(c[0].coords * w[0] + c[1].coords * w[1] + c[2].coords * w[2])
+            };
+            if on_edge {
+                // A barycentric grid of the triangle; the points near the edge line.
+                for i in 0..=12 {
+                    for j in 0..=(12 - i) {
+                        let (a, b) = (i as f64 / 12.0, j as f64 / 12.0);
+                        let p = at([a, b, 1.0 - a - b]);
+                        if edge_distance(&p) <= EDGE_BAND_M {
+                            edge.push(u_g(t, &p));
+                        }
+                    }
+                }
                 continue;
             }
-            let c = mesh.corners(t);
-            for w in [
-                [1.0 / 3.0; 3],
-                [0.8, 0.1, 0.1],
-                [0.1, 0.8, 0.1],
-                [0.1, 0.1, 0.8],
-            ] {
-                let p = nalgebra::Point3::from(
-                    c[0].coords * w[0] + c[1].coords * w[1] + c[2].coords * w[2],
-                );
-                let u_g = local_geometry(mesh, &adj, t, &p, &normals[t]).unwrap().u_g;
-                if on_edge {
-                    edge.push(u_g)
-                } else {
-                    face.push(u_g)
+            // Flat face triangles whose whole patch lies on flat triangles of the same side.
+            let mid = centroid(t);
+            let patch_flat = flat[t]
+                && (0..n).all(|u| {
+                    let near = (centroid(u) - mid).norm() < R + reach[t] + reach[u];
+                    // The opposite flat face is near through the blade but not connected.
+                    !near || flat[u]
+                });
+            if patch_flat {
+                for w in [
+                    [1.0 / 3.0; 3],
+                    [0.8, 0.1, 0.1],
+                    [0.1, 0.8, 0.1],
+                    [0.1, 0.1, 0.8],
+                ] {
+                    face.push(u_g(t, &at(w)));
                 }
+            } else if edge_distance(&mid) > 1.5 * R && mid.x < tip_x - TIP_BAND_M {
+                rest.push((u_g(t, &mid), mid));
             }
         }
-        (edge, face)
+        for &(a, b) in &segments {
+            let p = Point3::from((vx(a).coords + vx(b).coords) / 2.0);
+            let t = (0..n)
+                .find(|&t| {
+                    let tri = mesh.triangles[t];
+                    tri.contains(&a) && tri.contains(&b)
+                })
+                .unwrap();
+            edge.push(u_g(t, &p));
+        }
+        (edge, face, rest)
     }
 
+    /// Use points this close to the cutting edge line count as on the edge (m).
+    const EDGE_BAND_M: f64 = 0.25e-3;
+
+    /// Triangles this close to the tip along x are left out of `rest`: a blade's tip is
+    /// as sharp as its edge (m).
+    const TIP_BAND_M: f64 = 0.02;
+
     #[test]
-    fn the_u_g_threshold_passes_every_blade_edge_and_fails_every_flat_face() {
+    fn the_u_g_threshold_passes_every_blade_edge_and_fails_faces_spines_heels_and_handles() {
         let t = U_G_CUT_THRESHOLD_PER_M2;
+        let cut_at = |u_g| cut(&MetricVector { u_g, ..good() }, &Thresholds::default());
         for name in ["kitchen_knife", "meat_cleaver", "paring_knife"] {
-            let (edge, face) = blade_populations(name);
+            let (edge, face, rest) = blade_populations(name);
             assert!(
-                edge.len() >= 200 && face.len() >= 1000,
-                "{name}: {} {}",
+                edge.len() >= 1000 && face.len() >= 200 && rest.len() >= 1000,
+                "{name}: {} {} {}",
                 edge.len(),
-                face.len()
+                face.len(),
+                rest.len()
             );
-            let cut_at = |u_g| cut(&MetricVector { u_g, ..good() }, &Thresholds::default());
             for &u in &edge {
                 assert!(
                     u >= t && cut_at(u) == 12.0,
@@ -2013,6 +2093,12 @@ mod tests {
                 assert!(
                     u < t && cut_at(u) == NEG_INF,
                     "{name}: a flat face point has U_g {u}"
+                );
+            }
+            for &(u, p) in &rest {
+                assert!(
+                    u < t && cut_at(u) == NEG_INF,
+                    "{name}: U_g {u} at {p:?}, away from the edge and the tip"
                 );
             }
         }

@@ -144,6 +144,8 @@ pub struct Config {
     pub uses_per_grasp: usize,
     /// How use locations are drawn (`uniform`, `direction`).
     pub use_mapping: UseMapping,
+    /// U_g's patch radius (m); 0 reads the thesis' one-ring of the use triangle instead.
+    pub u_g_radius_m: f64,
     /// When the wrench hull is built.
     pub hull_mode: HullMode,
     /// Physical parameters.
@@ -174,6 +176,7 @@ impl Default for Config {
             param: Parameterisation::Unbiased,
             uses_per_grasp: 16,
             use_mapping: UseMapping::Uniform,
+            u_g_radius_m: tg_core::evaluate::DEFAULT_U_G_RADIUS_M,
             hull_mode: HullMode::default(),
             physics: PhysicsConfig::default(),
             lp: LpSettings::default(),
@@ -276,6 +279,12 @@ impl Config {
         if self.unit_samples == 0 || self.commit_samples == 0 {
             bail!("unit_samples and commit_samples must be > 0");
         }
+        if !(self.u_g_radius_m.is_finite() && self.u_g_radius_m >= 0.0) {
+            bail!(
+                "u_g_radius_m = {}: must be finite and >= 0",
+                self.u_g_radius_m
+            );
+        }
         for (what, v) in [
             ("commit_seconds", self.commit_seconds),
             ("watchdog_s", self.watchdog_s),
@@ -323,6 +332,7 @@ impl Config {
             param: self.param,
             use_mapping: self.use_mapping,
             uses_per_grasp: self.uses_per_grasp,
+            u_g_radius_m: self.u_g_radius_m,
         }
     }
 

@@ -131,7 +131,7 @@ fn two_fingers(a: f64, mu: f64, h: f64, normal_out: [f64; 3], extra: Value) -> V
         "mass_kg": 0.2,
         "inertia_kg_m2": 0.002,
         "approach": [0.0, -1.0, 0.0],
-        "use": {"point": [0.0, 0.0, h], "normal_out": normal_out, "u_g_per_m2": 80.0},
+        "use": {"point": [0.0, 0.0, h], "normal_out": normal_out, "u_g_per_m2": 2e8},
     });
     if let (Some(obj), Value::Object(more)) = (file.as_object_mut(), extra) {
         obj.extend(more);
@@ -188,9 +188,9 @@ fn two_opposing_contacts_match_hand_calculations() {
     assert_eq!(u["u_tau"]["status"], "solved");
     // delta (eq. 5.3): no torque about the centre of mass.
     assert_eq!(num(&u["delta"]), 0.0);
-    assert_eq!(num(&u["u_g_per_m2"]), 80.0);
+    assert_eq!(num(&u["u_g_per_m2"]), 2e8);
     // Tasks: pick = -sum E_h in every mode; cut passes only without the eps threshold
-    // (U_g 80 >= 50); beat fails on delta.
+    // (U_g 2e8 >= 1e8); beat fails on delta.
     assert_eq!(task(&v, "pick"), [-sum; 3]);
     let cut = task(&v, "cut");
     assert_eq!(cut[0], f64::NEG_INFINITY);
