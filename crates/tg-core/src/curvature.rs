@@ -353,9 +353,10 @@ pub fn local_geometry(
 /// changes that make it measure the surface rather than its tessellation:
 /// - **the neighbourhood is a ball**: the connected piece of surface within `radius_m`
 ///   of `point` that holds `triangle` (triangles reached through shared vertices while
-///   they come within the radius), integrated by area: each triangle is split into four
-///   until its pieces are under a tenth of the radius across, and every piece whose
-///   centroid lies in the ball adds that centroid with its area as weight;
+///   they come within the radius), integrated by area: pieces wholly in the ball by a
+///   quadrature rule exact for the fit, pieces across its boundary split in four until
+///   under a tenth of the radius across, each whose centroid lies in the ball adding
+///   that centroid with its area as weight;
 /// - **the frame is the patch's mean normal** (the area-weighted sum of its triangle
 ///   normals, turned to agree with `normal`), so that at a wedge the height is measured
 ///   along the bisector and the two faces read as the sharp ridge they are (in one
@@ -490,8 +491,62 @@ const PATCH_MAX_DEPTH: u32 = 24;
 /// At most this many triangles are visited for one patch, so no mesh can make it slow.
 const PATCH_MAX_TRIANGLES: usize = 50_000;
 
-/// Adds to `out` the centroid and area of every piece of `tri`, split in four until
-/// under `leaf` across, whose centroid lies within `r` of `p`.
+/// The 6-point triangle rule exact for polynomials of degree 4 (Dunavant 1985): weights
+/// (summing to 1) and barycentric points.
+const DEGREE_4_RULE: [(f64, [f64; 3]); 6] = [
+    (
+        0.223_381_589_678_011,
+        [
+            0.108_103_018_168_070,
+            0.445_948_490_915_965,
+            0.445_948_490_915_965,
+        ],
+    ),
+    (
+        0.223_381_589_678_011,
+        [
+            0.445_948_490_915_965,
+            0.108_103_018_168_070,
+            0.445_948_490_915_965,
+        ],
+    ),
+    (
+        0.223_381_589_678_011,
+        [
+            0.445_948_490_915_965,
+            0.445_948_490_915_965,
+            0.108_103_018_168_070,
+        ],
+    ),
+    (
+        0.109_951_743_655_322,
+        [
+            0.816_847_572_980_459,
+            0.091_576_213_509_771,
+            0.091_576_213_509_771,
+        ],
+    ),
+    (
+        0.109_951_743_655_322,
+        [
+            0.091_576_213_509_771,
+            0.816_847_572_980_459,
+            0.091_576_213_509_771,
+        ],
+    ),
+    (
+        0.109_951_743_655_322,
+        [
+            0.091_576_213_509_771,
+            0.091_576_213_509_771,
+            0.816_847_572_980_459,
+        ],
+    ),
+];
+
+/// Adds to `out` weighted points integrating the part of `tri` within `r` of `p`: the
+/// degree-4 rule on pieces wholly inside, else pieces split in four until under `leaf`
+/// across, each giving its centroid and area if the centroid is inside.
 fn sample_in_ball(
     p: &Point3<f64>,
     r: f64,
@@ -510,9 +565,21 @@ fn sample_in_ball(
     if gap - reach > r {
         return;
     }
+    let area = 0.5 * (b - a).cross(&(c - a)).norm();
+    if gap + reach <= r {
+        // Wholly inside: a rule exact to degree 4 integrates the fit's normal equations
+        // (degree 4 in the coordinates on a flat piece) exactly.
+        for (w, [wa, wb, wc]) in DEGREE_4_RULE {
+            out.push((
+                Point3::from(a.coords * wa + b.coords * wb + c.coords * wc),
+                area * w,
+            ));
+        }
+        return;
+    }
     if 2.0 * reach <= leaf || depth >= PATCH_MAX_DEPTH {
         if gap <= r {
-            out.push((centroid, 0.5 * (b - a).cross(&(c - a)).norm()));
+            out.push((centroid, area));
         }
         return;
     }
@@ -1272,6 +1339,22 @@ mod tests {
             sharp_vs_blunt[1] > 1.0 / (radius * radius),
             "{sharp_vs_blunt:?}"
         );
+    }
+
+    #[test]
+    fn the_degree_4_rule_integrates_every_monomial_up_to_degree_4_exactly() {
+        let fact = |n: u32| (1..=n).map(f64::from).product::<f64>();
+        for i in 0..=4u32 {
+            for j in 0..=(4 - i) {
+                // Over the unit triangle (area 1/2): the integral of u^i v^j is i! j! / (i + j + 2)!.
+                let exact = fact(i) * fact(j) / fact(i + j + 2);
+                let rule: f64 = DEGREE_4_RULE
+                    .iter()
+                    .map(|(w, [_, u, v])| 0.5 * w * u.powi(i as i32) * v.powi(j as i32))
+                    .sum();
+                assert!((rule - exact).abs() < 1e-14, "u^{i} v^{j}: {rule} vs {exact}");
+            }
+        }
     }
 
     #[test]
