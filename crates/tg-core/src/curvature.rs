@@ -1352,7 +1352,10 @@ mod tests {
                     .iter()
                     .map(|(w, [_, u, v])| 0.5 * w * u.powi(i as i32) * v.powi(j as i32))
                     .sum();
-                assert!((rule - exact).abs() < 1e-14, "u^{i} v^{j}: {rule} vs {exact}");
+                assert!(
+                    (rule - exact).abs() < 1e-14,
+                    "u^{i} v^{j}: {rule} vs {exact}"
+                );
             }
         }
     }
