@@ -60,67 +60,68 @@ fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64
     (p - (a + ab * t)).norm()
 }
 
-/// Distance from `p` to the nearest cutting-edge segment, or `None` without edges.
-fn edge_distance(name: &str, p: &Point3<f64>) -> Option<f64> {
-    let built = tg_core::objects::build_detailed(name)?;
-    let v = &built.mesh.vertices;
-    built
-        .cutting_edges
-        .iter()
-        .flat_map(|chain| chain.windows(2))
-        .filter_map(|w| {
-            Some(distance_to_segment(
-                p,
-                v.get(w[0] as usize)?,
-                v.get(w[1] as usize)?,
-            ))
-        })
-        .reduce(f64::min)
-}
-
 /// Uses this close to the cutting edge count as on the bevel (m): the built-in blades'
 /// bevels are 3.8 to 5.6 mm wide.
 const BEVEL_BAND_M: f64 = 3e-3;
 
-/// The blade regions of [`blade_region`], in print order.
+/// The blade regions of [`Blade::region`], in print order.
 const REGIONS: [&str; 7] = ["bevel", "spine", "flat", "heel", "handle", "tip", "other"];
 
-/// The x of the heel (the cutting edge's first vertex) and of the tip, for blades.
-fn blade_span(name: &str) -> Option<(f64, f64)> {
-    let built = tg_core::objects::build_detailed(name)?;
-    let xs: Vec<f64> = built
-        .cutting_edges
-        .iter()
-        .flatten()
-        .filter_map(|&v| built.mesh.vertices.get(v as usize).map(|p| p.x))
-        .collect();
-    let lo = xs.iter().copied().reduce(f64::min)?;
-    let hi = xs.iter().copied().reduce(f64::max)?;
-    Some((lo, hi))
+/// A built-in blade's cutting edge, built once per object.
+struct Blade {
+    /// The cutting-edge segments.
+    segments: Vec<(Point3<f64>, Point3<f64>)>,
+    /// The x of the heel (the cutting edge's first vertex) and of the tip.
+    heel: f64,
+    tip: f64,
 }
 
-/// Which region of a blade (see the module doc) a use point with outward normal `n` is in.
-fn blade_region(
-    name: &str,
-    (heel, tip): (f64, f64),
-    p: &Point3<f64>,
-    n: &Vector3<f64>,
-) -> &'static str {
-    let edge = edge_distance(name, p).unwrap_or(f64::INFINITY);
-    if p.x < heel - 1e-4 {
-        "handle"
-    } else if p.x <= heel + 1e-4 {
-        "heel"
-    } else if edge <= BEVEL_BAND_M {
-        "bevel"
-    } else if p.x > tip - 1e-4 {
-        "tip"
-    } else if n.y > 0.9 {
-        "spine"
-    } else if n.z.abs() > 0.9 {
-        "flat"
-    } else {
-        "other"
+impl Blade {
+    /// The cutting edge of built-in object `name`, or `None` for objects without one.
+    fn of(name: &str) -> Option<Self> {
+        let built = tg_core::objects::build_detailed(name)?;
+        let v = &built.mesh.vertices;
+        let segments: Vec<_> = built
+            .cutting_edges
+            .iter()
+            .flat_map(|chain| chain.windows(2))
+            .filter_map(|w| Some((*v.get(w[0] as usize)?, *v.get(w[1] as usize)?)))
+            .collect();
+        let xs = segments.iter().flat_map(|(a, b)| [a.x, b.x]);
+        let heel = xs.clone().reduce(f64::min)?;
+        let tip = xs.reduce(f64::max)?;
+        Some(Self {
+            segments,
+            heel,
+            tip,
+        })
+    }
+
+    /// Distance from `p` to the nearest cutting-edge segment.
+    fn edge_distance(&self, p: &Point3<f64>) -> f64 {
+        self.segments
+            .iter()
+            .map(|(a, b)| distance_to_segment(p, a, b))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Which region (see the module doc) a use point with outward normal `n` is in.
+    fn region(&self, p: &Point3<f64>, n: &Vector3<f64>) -> &'static str {
+        if p.x < self.heel - 1e-4 {
+            "handle"
+        } else if p.x <= self.heel + 1e-4 {
+            "heel"
+        } else if self.edge_distance(p) <= BEVEL_BAND_M {
+            "bevel"
+        } else if p.x > self.tip - 1e-4 {
+            "tip"
+        } else if n.y > 0.9 {
+            "spine"
+        } else if n.z.abs() > 0.9 {
+            "flat"
+        } else {
+            "other"
+        }
     }
 }
 
@@ -206,7 +207,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // Of the force-closure grasps: epsilon values, and how many pass each half of eq. 6.1.
         let (mut fc_eps, mut eps_ok, mut e_h_ok) = (Vec::new(), 0u64, 0u64);
         let mut best: [Option<Best>; 6] = Default::default();
-        let span = blade_span(&name);
+        let blade = Blade::of(&name);
         let mut regions: [(usize, Option<Best>); REGIONS.len()] = Default::default();
         for i in 0..n {
             // evaluate_sample's stream layout, but use locations for every force-closure
@@ -234,8 +235,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for k in 0..USES {
                 let [a, b] = stream.unit_point::<2>();
                 let u = ev.evaluate_use(&grasp, &ev.use_mapper().uniform(a, b), k)?;
-                if let Some(span) = span {
-                    let region = blade_region(&name, span, &u.point, &u.normal_out);
+                if let Some(blade) = &blade {
+                    let region = blade.region(&u.point, &u.normal_out);
                     let v = u
                         .score(ev.tasks(), "cut", ThresholdMode::NoRobustness)
                         .unwrap_or(f64::NEG_INFINITY);
@@ -296,7 +297,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * viable as f64 / n as f64,
             secs
         );
-        reports.push((name.clone(), com, r_max, best, regions));
+        reports.push((name.clone(), com, r_max, best, regions, blade));
     }
     println!(
         "all: {} grasps, force closure {:.2} %, viable {:.2} %",
@@ -304,7 +305,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * total.1 as f64 / total.0.max(1) as f64,
         100.0 * total.2 as f64 / total.0.max(1) as f64
     );
-    for (name, com, r_max, best, regions) in &reports {
+    for (name, com, r_max, best, regions, blade) in &reports {
         println!("\n{name}: max radius {:.1} mm", r_max * 1e3);
         for ((task, mode, viable_only), b) in RANKINGS.iter().zip(best) {
             let over = if *viable_only {
@@ -321,8 +322,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let u = &b.use_record;
             let m = u.metrics(g);
             let grip = centroid(g).map_or(f64::NAN, |c| (c - com).norm());
-            let edge = edge_distance(name, &u.point)
-                .map_or(String::new(), |d| format!(" edge_dist={:.2}mm", d * 1e3));
+            let edge = blade.as_ref().map_or(String::new(), |bl| {
+                format!(" edge_dist={:.2}mm", bl.edge_distance(&u.point) * 1e3)
+            });
             println!(
                 "  {task:<34}: value={:.4e} sample={} use={} contacts={} eps={:.3} E_h_sum={:.2} I={:.3e} E_i={:.3} delta={:.3} U_tau={:.2} U_g={:.3e} grip_com_dist={:.1}mm axis_com_dist={:.1}mm use_com_dist={:.1}mm use=({:.1},{:.1},{:.1})mm{edge}",
                 b.value,
@@ -355,7 +357,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 continue;
             };
             let u = &b.use_record;
-            let edge = edge_distance(name, &u.point).unwrap_or(f64::NAN);
+            let edge = blade
+                .as_ref()
+                .map_or(f64::NAN, |bl| bl.edge_distance(&u.point));
             println!(
                 "    {region:<7} {count:>5} uses, best U_tau={:.2} sample={} eps={:.3} U_g={:.3e} edge_dist={:.2}mm use=({:.1},{:.1},{:.1})mm normal=({:.2},{:.2},{:.2})",
                 b.value,

@@ -447,9 +447,6 @@ pub fn patch_geometry(
                 .map_or(0.0, |s| s.iter().map(|x| x.1).sum());
             normal_sum += area_normal * (inside / area);
         }
-        if seen.len() >= PATCH_MAX_TRIANGLES {
-            continue;
-        }
         if let Some(tri) = mesh.triangles.get(t) {
             for &v in tri {
                 for &u in adj.triangles_of(v as usize) {
@@ -1373,6 +1370,37 @@ mod tests {
         }
     }
 
+    /// A random point of a 30 mm cylinder and the same cylinder scaled by `s`.
+    struct ScaledCase {
+        base: TriMesh,
+        adj: VertexTriangles,
+        t: usize,
+        p: Point3<f64>,
+        n: Vector3<f64>,
+        scaled: TriMesh,
+    }
+
+    fn scaled_case(s: f64, seed: u64) -> ScaledCase {
+        let base = cylinder(0.03, 0.2, 40, 30);
+        let adj = VertexTriangles::new(&base);
+        let mut rng = SplitMix(seed);
+        let t = rng.below(base.triangles.len());
+        let p = point_on(&base, t, &mut rng);
+        let n = base.area_normal(t);
+        let scaled = TriMesh {
+            vertices: base.vertices.iter().map(|v| v * s).collect(),
+            triangles: base.triangles.clone(),
+        };
+        ScaledCase {
+            base,
+            adj,
+            t,
+            p,
+            n,
+            scaled,
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
 
@@ -1381,16 +1409,7 @@ mod tests {
             s in 1e-3f64..1e3,
             seed in any::<u64>(),
         ) {
-            let base = cylinder(0.03, 0.2, 40, 30);
-            let adj = VertexTriangles::new(&base);
-            let mut rng = SplitMix(seed);
-            let t = rng.below(base.triangles.len());
-            let p = point_on(&base, t, &mut rng);
-            let n = base.area_normal(t);
-            let scaled = TriMesh {
-                vertices: base.vertices.iter().map(|v| v * s).collect(),
-                triangles: base.triangles.clone(),
-            };
+            let ScaledCase { base, adj, t, p, n, scaled } = scaled_case(s, seed);
             let g = local_geometry(&base, &adj, t, &p, &n).unwrap();
             let gs = local_geometry(&scaled, &adj, t, &(p * s), &n).unwrap();
             let close = |x: f64, y: f64, unit: f64| (x - y).abs() <= 1e-9 * unit;
@@ -1406,16 +1425,7 @@ mod tests {
             s in 1e-3f64..1e3,
             seed in any::<u64>(),
         ) {
-            let base = cylinder(0.03, 0.2, 40, 30);
-            let adj = VertexTriangles::new(&base);
-            let mut rng = SplitMix(seed);
-            let t = rng.below(base.triangles.len());
-            let p = point_on(&base, t, &mut rng);
-            let n = base.area_normal(t);
-            let scaled = TriMesh {
-                vertices: base.vertices.iter().map(|v| v * s).collect(),
-                triangles: base.triangles.clone(),
-            };
+            let ScaledCase { base, adj, t, p, n, scaled } = scaled_case(s, seed);
             let g = patch_geometry(&base, &adj, t, &p, &n, 0.004).unwrap();
             let gs = patch_geometry(&scaled, &adj, t, &(p * s), &n, 0.004 * s).unwrap();
             let unit = 1.0 / 0.03;
