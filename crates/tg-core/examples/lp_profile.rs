@@ -2,15 +2,16 @@
 //! (`target/tgrasp-bench/metrics_problems.json`), without the bench's grasp search, so
 //! that a profiler sees only the metric code:
 //!
-//!     cargo run --release -p tg-core --example lp_profile -- [PATH] [WHAT] [SECONDS]
+//!     cargo run --release -p tg-core --example lp_profile -- [PATH] [WHAT] [SECONDS] [METHOD]
 //!
-//! WHAT is one of `all` (default), `e_h`, `e_i`, `u_tau`, `eps`, `hull`.
+//! WHAT is one of `all` (default), `e_h`, `e_i`, `u_tau`, `eps`, `hull`; METHOD is
+//! `auto` (default) or `clarabel` ([`LpMethod`]).
 
 use std::time::Instant;
 
 use nalgebra::{Point3, Vector3};
 use serde_json::Value;
-use tg_core::lp::{GraspLp, LpSettings, Physics, UseLocation, e_h, e_i, u_tau};
+use tg_core::lp::{GraspLp, LpMethod, LpSettings, LpSolver, Physics, UseLocation, e_h, e_i, u_tau};
 use tg_core::metrics::{HullMode, epsilon_of_wrenches, wrench_hull};
 use tg_core::wrench::{ContactPoint, EdgeWrenches, FrictionModel, Wrench};
 
@@ -140,27 +141,40 @@ fn main() {
         .iter()
         .map(case)
         .collect();
-    let s = LpSettings::default();
+    let method = match args.get(4).map(String::as_str) {
+        Some("clarabel") => LpMethod::Clarabel,
+        _ => LpMethod::Auto,
+    };
+    let s = LpSettings {
+        method,
+        ..LpSettings::default()
+    };
     let p = Physics::default();
     let all = what == "all";
     let (mut it_eh, mut it_ei, mut it_ut) = (0u32, 0u32, 0u32);
+    let mut by_clarabel = 0;
+    let mut count = |o: &tg_core::lp::LpOutcome| {
+        by_clarabel += usize::from(o.solver == LpSolver::Clarabel);
+        o.iterations
+    };
     for c in cases.iter().filter(|_| fixed.is_none()) {
         if let Ok(o) = e_h(&c.points, c.com, FrictionModel::Pyramid8, &s) {
-            it_eh += o.iter().map(|x| x.iterations).sum::<u32>();
+            it_eh += o.iter().map(&mut count).sum::<u32>();
         }
         if let Ok(o) = e_i(&c.points, c.com, &c.at, &c.approach, c.inertia, &p, &s) {
-            it_ei += o.iterations;
+            it_ei += count(&o);
         }
         if let Ok(o) = u_tau(&c.points, c.com, &c.at, c.mass, &p, &s) {
-            it_ut += o.iterations;
+            it_ut += count(&o);
         }
     }
     let n = cases.len() as f64;
     println!(
-        "mean iterations: e_h {:.1} per LP, e_i {:.1}, u_tau {:.1}",
+        "mean iterations: e_h {:.1} per LP, e_i {:.1}, u_tau {:.1}; {by_clarabel} of {} LPs by clarabel",
         it_eh as f64 / (6.0 * n),
         it_ei as f64 / n,
-        it_ut as f64 / n
+        it_ut as f64 / n,
+        8 * cases.len()
     );
     if all || what == "e_h" {
         time("e_h x6", &cases, (seconds, fixed), |c| {

@@ -14,6 +14,7 @@ pub mod mesh;
 pub mod metrics;
 pub mod objects;
 pub mod sample;
+mod simplex;
 pub mod stream;
 pub mod summary;
 pub mod task;

@@ -68,6 +68,7 @@ use clarabel::solver::{
 };
 use nalgebra::{Point3, Vector3};
 
+use crate::simplex;
 use crate::wrench::{
     ContactFrame, ContactPoint, FrictionModel, PYRAMID_EDGES, Wrench, WrenchError, contact_frames,
     force_wrench, torque_wrench, wrench_at,
@@ -90,6 +91,21 @@ pub struct LpSettings {
     pub time_limit_s: f64,
     /// Feasibility and duality-gap tolerance (clarabel `tol_feas`, `tol_gap_abs`, `tol_gap_rel`).
     pub tol: f64,
+    /// Which solver takes the problem first.
+    #[serde(default)]
+    pub method: LpMethod,
+}
+
+/// Which solver solves the grasp LPs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LpMethod {
+    /// The certified dense simplex where every contact is a pyramid (or frictionless),
+    /// clarabel for the exact cone and for every answer the simplex cannot certify.
+    #[default]
+    Auto,
+    /// clarabel for every problem.
+    Clarabel,
 }
 
 impl Default for LpSettings {
@@ -100,6 +116,7 @@ impl Default for LpSettings {
             // 1e-8 left values near 1e-3 (a U_tau of a two-contact grasp) 3e-6 relative
             // from HiGHS' vertex; 1e-9 keeps them within 1e-6 for about 10% more time.
             tol: 1e-9,
+            method: LpMethod::Auto,
         }
     }
 }
@@ -253,12 +270,26 @@ pub struct LpOutcome {
     pub value: f64,
     /// How the solve ended.
     pub status: LpStatus,
-    /// Interior-point iterations used.
+    /// Iterations used: simplex pivots plus clarabel's interior-point iterations.
     pub iterations: u32,
+    /// The solver that decided the value.
+    pub solver: LpSolver,
     /// The optimal force of each contact on the object (N, object frame); empty unless solved.
     pub contact_forces: Vec<Vector3<f64>>,
     /// The optimal weight `w_l` of each variable wrench; empty unless solved.
     pub variable: Vec<f64>,
+}
+
+/// Which solver decided an LP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LpSolver {
+    /// None was needed (no contact variables) or none could be run.
+    None,
+    /// The certified dense simplex.
+    Simplex,
+    /// clarabel's interior point.
+    Clarabel,
 }
 
 impl LpOutcome {
@@ -267,6 +298,7 @@ impl LpOutcome {
             value: f64::NAN,
             status,
             iterations,
+            solver: LpSolver::None,
             contact_forces: Vec::new(),
             variable: Vec::new(),
         }
@@ -463,7 +495,27 @@ pub struct AssembledLp {
     /// Row of the dual's constraint whose multiplier is primal variable k, and the
     /// factor that turns the multiplier into the variable.
     x_of_z: Vec<(usize, f64)>,
-    solver: Option<DefaultSolver<f64>>,
+    /// Where every row of the dual is a half-space (no cone contact) and the settings
+    /// allow it: the transposed dual matrix, column-major (`n_dual` rows, a column per
+    /// dual row), which is the primal (P) in standard form for [`simplex::solve`]: the
+    /// rows of the capped contacts' `u_i >= 0` are the slacks of their caps.
+    dense: Option<Vec<f64>>,
+    /// The dual's matrix and cones, for clarabel.
+    a_dual: CscMatrix<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+    settings: LpSettings,
+    /// clarabel, built on first need (most problems never need it).
+    solver: Clarabel,
+}
+
+/// The clarabel solver of an [`AssembledLp`], built on first use.
+enum Clarabel {
+    /// Not needed yet.
+    Unbuilt,
+    /// Built, with the current data.
+    Ready(Box<DefaultSolver<f64>>),
+    /// Could not be set up (or updated).
+    Failed,
 }
 
 impl std::fmt::Debug for AssembledLp {
@@ -612,13 +664,17 @@ impl AssembledLp {
             *qk = *w;
         }
 
-        let solver = if n == 0 {
-            None
-        } else {
-            let a = csc_of_row_ordered(m, n_dual, &rows_i, &cols_j, &vals);
-            let p = CscMatrix::<f64>::zeros((n_dual, n_dual));
-            DefaultSolver::new(&p, &q_dual, &a, &b, &cones, settings.clarabel()).ok()
-        };
+        let a_dual = csc_of_row_ordered(m, n_dual, &rows_i, &cols_j, &vals);
+        let half_spaces = vars.iter().all(|v| *v != ContactVars::Cone);
+        let dense = (settings.method == LpMethod::Auto && half_spaces && n > 0).then(|| {
+            let mut d = vec![0.0; m * n_dual];
+            for ((&r, &c), &v) in rows_i.iter().zip(&cols_j).zip(&vals) {
+                if let Some(slot) = d.get_mut(r * n_dual + c) {
+                    *slot = v;
+                }
+            }
+            d
+        });
 
         Self {
             frames: lp.frames.clone(),
@@ -634,7 +690,34 @@ impl AssembledLp {
             q_dual,
             b_dual: b,
             x_of_z,
-            solver,
+            dense,
+            a_dual,
+            cones,
+            settings: *settings,
+            solver: Clarabel::Unbuilt,
+        }
+    }
+
+    /// clarabel with the current data, built on first need; `None` if it cannot be.
+    fn clarabel(&mut self) -> Option<&mut DefaultSolver<f64>> {
+        if matches!(self.solver, Clarabel::Unbuilt) {
+            let n_dual = self.q_dual.len();
+            let p = CscMatrix::<f64>::zeros((n_dual, n_dual));
+            self.solver = match DefaultSolver::new(
+                &p,
+                &self.q_dual,
+                &self.a_dual,
+                &self.b_dual,
+                &self.cones,
+                self.settings.clarabel(),
+            ) {
+                Ok(solver) => Clarabel::Ready(Box::new(solver)),
+                Err(_) => Clarabel::Failed,
+            };
+        }
+        match &mut self.solver {
+            Clarabel::Ready(solver) => Some(solver),
+            _ => None,
         }
     }
 
@@ -646,11 +729,11 @@ impl AssembledLp {
         for (qk, x) in self.q_dual.iter_mut().zip(scaled.iter()) {
             *qk = *x;
         }
-        if let Some(solver) = self.solver.as_mut()
+        if let Clarabel::Ready(solver) = &mut self.solver
             && solver.update_q(&self.q_dual).is_err()
         {
             // Cannot happen with presolve off; a solver we cannot update is not reused.
-            self.solver = None;
+            self.solver = Clarabel::Failed;
         }
         Ok(())
     }
@@ -664,6 +747,7 @@ impl AssembledLp {
                     value: 0.0,
                     status: LpStatus::Solved,
                     iterations: 0,
+                    solver: LpSolver::None,
                     contact_forces: Vec::new(),
                     variable: Vec::new(),
                 }
@@ -671,12 +755,49 @@ impl AssembledLp {
                 LpOutcome::infeasible(self.sense, 0)
             };
         }
-        let Some(solver) = self.solver.as_mut() else {
-            return LpOutcome::undecided(LpStatus::SolverFailed, 0);
+        let mut pivots = 0;
+        if let Some(dense) = &self.dense {
+            let rhs: Vec<f64> = self.q_dual.iter().map(|q| -q).collect();
+            match simplex::solve(dense, rhs.len(), &rhs, &self.b_dual) {
+                simplex::Answer::Optimal { x: z, pivots: p } => {
+                    let x = self.x_of_z(&z);
+                    let out = self.outcome_from(&x, LpStatus::Solved, p);
+                    if out.status == LpStatus::Solved {
+                        return LpOutcome {
+                            solver: LpSolver::Simplex,
+                            ..out
+                        };
+                    }
+                    pivots = p;
+                }
+                simplex::Answer::Infeasible { pivots: p } => {
+                    return LpOutcome {
+                        solver: LpSolver::Simplex,
+                        ..LpOutcome::infeasible(self.sense, p)
+                    };
+                }
+                simplex::Answer::Uncertified { pivots: p } => pivots = p,
+            }
+        }
+        let out = self.solve_by_clarabel(pivots);
+        LpOutcome {
+            solver: if out.status == LpStatus::SolverFailed {
+                LpSolver::None
+            } else {
+                LpSolver::Clarabel
+            },
+            ..out
+        }
+    }
+
+    /// clarabel's answer, after `pivots` simplex pivots that decided nothing.
+    fn solve_by_clarabel(&mut self, pivots: u32) -> LpOutcome {
+        let Some(solver) = self.clarabel() else {
+            return LpOutcome::undecided(LpStatus::SolverFailed, pivots);
         };
         solver.solve();
         let status = solver.solution.status;
-        let iterations = solver.solution.iterations;
+        let iterations = pivots + solver.solution.iterations;
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
             // The dual is unbounded: the grasp LP is infeasible.
@@ -701,12 +822,8 @@ impl AssembledLp {
                 return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
             }
         }
-        let z = &solver.solution.z;
-        let x: Vec<f64> = self
-            .x_of_z
-            .iter()
-            .map(|&(r, s)| z.get(r).copied().unwrap_or(f64::NAN) * s)
-            .collect();
+        let z = solver.solution.z.clone();
+        let x = self.x_of_z(&z);
         let solved = if status == SolverStatus::Solved {
             LpStatus::Solved
         } else {
@@ -715,23 +832,32 @@ impl AssembledLp {
         self.outcome_from(&x, solved, iterations)
     }
 
+    /// The primal variables from the dual's multipliers `z`.
+    fn x_of_z(&self, z: &[f64]) -> Vec<f64> {
+        self.x_of_z
+            .iter()
+            .map(|&(r, s)| z.get(r).copied().unwrap_or(f64::NAN) * s)
+            .collect()
+    }
+
     /// The dual was infeasible, so the grasp LP is unbounded if it is feasible at all.
     /// Its feasibility is the boundedness of the same dual with a zero primal
     /// objective (always feasible: y = 0, u = 0), solved on the same matrices.
     fn unbounded_or_infeasible(&mut self, iterations: u32) -> LpOutcome {
-        let Some(solver) = self.solver.as_mut() else {
+        let b_dual = self.b_dual.clone();
+        let Some(solver) = self.clarabel() else {
             return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
         };
-        let zeros = vec![0.0; self.b_dual.len()];
+        let zeros = vec![0.0; b_dual.len()];
         if solver.update_b(&zeros).is_err() {
             return LpOutcome::undecided(LpStatus::SolverFailed, iterations);
         }
         solver.solve();
         let status = solver.solution.status;
         let iterations = iterations + solver.solution.iterations;
-        let restored = solver.update_b(&self.b_dual).is_ok();
+        let restored = solver.update_b(&b_dual).is_ok();
         if !restored {
-            self.solver = None;
+            self.solver = Clarabel::Failed;
         }
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
@@ -805,6 +931,7 @@ impl AssembledLp {
             value,
             status,
             iterations,
+            solver: LpSolver::None,
             contact_forces: forces,
             variable: w,
         }
@@ -1042,8 +1169,15 @@ mod tests {
                 )
                 .unwrap();
                 let want = [1.0, 1.0, 1.0 / mu, 1.0 / mu, 1.0 / mu, 1.0 / mu];
+                // A squeeze is degenerate (the torque rows about the squeeze axis are
+                // empty): the simplex still certifies it.
+                let solver = match model {
+                    FrictionModel::Pyramid8 => LpSolver::Simplex,
+                    FrictionModel::Cone => LpSolver::Clarabel,
+                };
                 for (o, w) in out.iter().zip(want) {
                     assert_eq!(o.status, LpStatus::Solved, "{model:?} mu {mu}");
+                    assert_eq!(o.solver, solver, "{model:?} mu {mu}");
                     assert!(close(o.value, w), "{model:?} mu {mu}: {} vs {w}", o.value);
                 }
             }
@@ -1407,6 +1541,44 @@ mod tests {
                 }
                 if p.status.is_solved() {
                     prop_assert!(c.status.is_solved() || !c.status.is_decided());
+                }
+            }
+        }
+
+        #[test]
+        fn the_simplex_and_clarabel_agree(contacts in arb_contacts(), dup in 0usize..3) {
+            // Duplicated contacts make the optimum degenerate (ties between equal columns).
+            let mut contacts = contacts;
+            if let Some(first) = contacts.first().copied() {
+                for _ in 0..dup {
+                    contacts.push(first);
+                }
+            }
+            let com = Point3::new(0.001, 0.002, -0.001);
+            let p = Physics::default();
+            let use_location = UseLocation { point: Point3::new(0.01, 0.0, -0.05), normal_out: Vector3::new(0.2, 0.0, -1.0) };
+            let solve = |method| {
+                let s = LpSettings { method, ..LpSettings::default() };
+                let mut out = e_h(&contacts, com, FrictionModel::Pyramid8, &s).unwrap().to_vec();
+                out.push(e_i(&contacts, com, &use_location, &Vector3::z(), 1e-3, &p, &s).unwrap());
+                out.push(u_tau(&contacts, com, &use_location, 0.2, &p, &s).unwrap());
+                out
+            };
+            let auto = solve(LpMethod::Auto);
+            let clarabel = solve(LpMethod::Clarabel);
+            for (k, (a, c)) in auto.iter().zip(&clarabel).enumerate() {
+                prop_assert_ne!(c.solver, LpSolver::Simplex);
+                if a.solver == LpSolver::Simplex {
+                    prop_assert!(a.status == LpStatus::Solved || a.status == LpStatus::Infeasible);
+                }
+                if a.status.is_decided() && c.status.is_decided() {
+                    prop_assert_eq!(a.status.is_solved(), c.status.is_solved(), "LP {}: {:?} vs {:?}", k, a, c);
+                    if a.status.is_solved() {
+                        let tol = 1e-6 * (1.0 + a.value.abs());
+                        prop_assert!((a.value - c.value).abs() <= tol, "LP {}: {} vs {}", k, a.value, c.value);
+                    } else {
+                        prop_assert_eq!(a.value, c.value);
+                    }
                 }
             }
         }

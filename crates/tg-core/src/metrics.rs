@@ -19,7 +19,8 @@ use nalgebra::{DMatrix, Matrix6, Point3, SMatrix};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
 
-use crate::lp::{LpSettings, LpStatus};
+use crate::lp::{LpMethod, LpSettings, LpStatus};
+use crate::simplex;
 use crate::wrench::{ContactPoint, EdgeWrenches, Wrench, WrenchError, edge_wrenches};
 
 /// Margins of the closure LP (weights normalised to sum 1, times the number of
@@ -87,6 +88,56 @@ pub fn force_closure_test(wrenches: &[Wrench], settings: &LpSettings) -> Closure
         };
     }
 
+    let decide = |margin: f64, lp_status| {
+        let closure = if !margin.is_finite() {
+            Closure::Unsure
+        } else if margin < -CLOSURE_MARGIN_TOL {
+            Closure::No
+        } else if margin > CLOSURE_MARGIN_TOL {
+            Closure::Yes
+        } else {
+            Closure::Unsure
+        };
+        ClosureTest {
+            closure,
+            margin,
+            rank_ratio,
+            lp_status,
+        }
+    };
+    if settings.method == LpMethod::Auto {
+        // The same LP in standard form for the simplex (crate::simplex): lambda = mu + t 1
+        // with mu >= 0 and t = t+ - t-, so the rows are W mu + t (W 1) = 0 and
+        // 1^T mu + m t = 1; minimise t- - t+. Whatever it cannot certify goes to clarabel.
+        let sum: Wrench = wrenches.iter().sum();
+        let mut dense = Vec::with_capacity(7 * (m + 2));
+        for w in wrenches {
+            dense.extend(w.iter());
+            dense.push(1.0);
+        }
+        dense.extend(sum.iter());
+        dense.push(m as f64);
+        dense.extend(sum.iter().map(|x| -x));
+        dense.push(-(m as f64));
+        let mut cost = vec![0.0; m + 2];
+        cost[m] = -1.0;
+        cost[m + 1] = 1.0;
+        let rhs = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        match simplex::solve(&dense, 7, &rhs, &cost) {
+            simplex::Answer::Optimal { x, .. } => {
+                return decide((x[m] - x[m + 1]) * m as f64, LpStatus::Solved);
+            }
+            // The origin is not even in the affine hull of the wrenches.
+            simplex::Answer::Infeasible { .. } => {
+                return ClosureTest {
+                    rank_ratio,
+                    ..no(LpStatus::Infeasible)
+                };
+            }
+            simplex::Answer::Uncertified { .. } => {}
+        }
+    }
+
     // Variables: lambda_1..m, t. Rows: 6 equilibrium + 1 normalisation, then m rows
     // t - lambda_k <= 0.
     let n = m + 1;
@@ -144,21 +195,7 @@ pub fn force_closure_test(wrenches: &[Wrench], settings: &LpSettings) -> Closure
         _ => return unsure(LpStatus::SolverFailed),
     };
     let margin = solver.solution.x.get(m).copied().unwrap_or(f64::NAN) * m as f64;
-    let closure = if !margin.is_finite() {
-        Closure::Unsure
-    } else if margin < -CLOSURE_MARGIN_TOL {
-        Closure::No
-    } else if margin > CLOSURE_MARGIN_TOL {
-        Closure::Yes
-    } else {
-        Closure::Unsure
-    };
-    ClosureTest {
-        closure,
-        margin,
-        rank_ratio,
-        lp_status,
-    }
+    decide(margin, lp_status)
 }
 
 /// Why a wrench hull could not be built.
@@ -806,6 +843,18 @@ mod tests {
                 let w = edge_wrenches(&contacts, &com, 0.06).unwrap();
                 prop_assert_ne!(force_closure_test(&w.wrenches, &s).closure, Closure::No);
             }
+            // The simplex and clarabel find the same margin, and never opposite answers.
+            if let Ok(w) = edge_wrenches(&contacts, &com, 0.06) {
+                let by = |method| force_closure_test(&w.wrenches, &LpSettings { method, ..s });
+                let (a, c) = (by(LpMethod::Auto), by(LpMethod::Clarabel));
+                prop_assert!(!matches!(
+                    (a.closure, c.closure),
+                    (Closure::Yes, Closure::No) | (Closure::No, Closure::Yes)
+                ), "{:?} vs {:?}", a, c);
+                if a.margin.is_finite() && c.lp_status.is_solved() {
+                    prop_assert!((a.margin - c.margin).abs() <= 1e-6 * (1.0 + a.margin.abs()), "{:?} vs {:?}", a, c);
+                }
+            }
         }
     }
 }
@@ -815,7 +864,7 @@ mod tests {
 #[cfg(test)]
 pub(crate) mod scipy_check {
     use super::*;
-    use crate::lp::{LpOutcome, Physics, UseLocation, e_h, e_i, u_tau};
+    use crate::lp::{LpMethod, LpOutcome, LpSolver, Physics, UseLocation, e_h, e_i, u_tau};
     use crate::wrench::{ContactFrame, FrictionModel};
     use nalgebra::Vector3;
     use serde_json::{Value, json};
@@ -1021,27 +1070,33 @@ pub(crate) mod scipy_check {
             }));
             let eps = epsilon_of_wrenches(&w, HullMode::Always, &settings);
             let model = FrictionModel::Pyramid8;
-            let eh = e_h(&c.contacts, c.com, model, &settings).unwrap();
-            let ei = e_i(
-                &c.contacts,
-                c.com,
-                &c.use_location,
-                &c.approach,
-                c.inertia,
-                &physics,
-                &settings,
-            )
-            .unwrap();
-            let ut = u_tau(
-                &c.contacts,
-                c.com,
-                &c.use_location,
-                c.mass,
-                &physics,
-                &settings,
-            )
-            .unwrap();
-            ours.push((eps, eh, ei, ut));
+            // Both solvers, each against HiGHS: the simplex decides nearly all, clarabel
+            // is what decides the rest.
+            let lps = [LpMethod::Auto, LpMethod::Clarabel].map(|method| {
+                let settings = LpSettings { method, ..settings };
+                let eh = e_h(&c.contacts, c.com, model, &settings).unwrap();
+                let ei = e_i(
+                    &c.contacts,
+                    c.com,
+                    &c.use_location,
+                    &c.approach,
+                    c.inertia,
+                    &physics,
+                    &settings,
+                )
+                .unwrap();
+                let ut = u_tau(
+                    &c.contacts,
+                    c.com,
+                    &c.use_location,
+                    c.mass,
+                    &physics,
+                    &settings,
+                )
+                .unwrap();
+                (eh, ei, ut)
+            });
+            ours.push((eps, lps));
         }
         let ours_s = started.elapsed().as_secs_f64();
         let input = json!({
@@ -1074,7 +1129,8 @@ pub(crate) mod scipy_check {
 
         let mut failures = Vec::new();
         let (mut closure, mut lp_solved, mut lp_infeasible) = (0, 0, 0);
-        for (k, (r, (eps, eh, ei, ut))) in results.iter().zip(&ours).enumerate() {
+        let (mut auto_lps, mut by_simplex) = (0, 0);
+        for (k, (r, (eps, lps))) in results.iter().zip(&ours).enumerate() {
             let their_eps = number(&r["eps"]);
             let their_vol = number(&r["volume"]);
             if eps.value > 0.0 {
@@ -1090,24 +1146,32 @@ pub(crate) mod scipy_check {
             if !same(vol, their_vol, 1e-12) {
                 failures.push(format!("case {k}: volume ours {vol} scipy {their_vol}"));
             }
-            let lps = eh
-                .iter()
-                .zip(r["e_h"].as_array().unwrap())
-                .map(|(o, t)| ("E_h", o, t))
-                .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])]);
-            for (name, o, t) in lps {
-                match o.status {
-                    LpStatus::Solved | LpStatus::AlmostSolved => lp_solved += 1,
-                    LpStatus::Infeasible => lp_infeasible += 1,
-                    _ => {}
-                }
-                if let Err(e) = same_lp(o, t) {
-                    failures.push(format!("case {k}: {name}: {e}"));
+            for (method, (eh, ei, ut)) in ["auto", "clarabel"].iter().zip(lps) {
+                let lps = eh
+                    .iter()
+                    .zip(r["e_h"].as_array().unwrap())
+                    .map(|(o, t)| ("E_h", o, t))
+                    .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])]);
+                for (name, o, t) in lps {
+                    match o.status {
+                        LpStatus::Solved | LpStatus::AlmostSolved => lp_solved += 1,
+                        LpStatus::Infeasible => lp_infeasible += 1,
+                        _ => {}
+                    }
+                    if *method == "auto" {
+                        auto_lps += 1;
+                        by_simplex += usize::from(o.solver == LpSolver::Simplex);
+                    } else {
+                        assert_eq!(o.solver, LpSolver::Clarabel);
+                    }
+                    if let Err(e) = same_lp(o, t) {
+                        failures.push(format!("case {k}: {name} ({method}): {e}"));
+                    }
                 }
             }
         }
         println!(
-            "scipy check: {count} cases, {closure} force closure, {lp_solved} LPs solved, {lp_infeasible} infeasible, {} mismatches (tg-core {ours_s:.1} s, scipy {scipy_s:.1} s)",
+            "scipy check: {count} cases, {closure} force closure, {lp_solved} LPs solved, {lp_infeasible} infeasible (both solvers), {by_simplex} of {auto_lps} by the simplex, {} mismatches (tg-core {ours_s:.1} s, scipy {scipy_s:.1} s)",
             failures.len()
         );
         assert!(
@@ -1119,6 +1183,7 @@ pub(crate) mod scipy_check {
         // The check must have exercised both sides of every decision.
         assert!(closure > count / 20 && closure < count - count / 20);
         assert!(lp_solved > 0 && lp_infeasible > 0);
+        assert!(by_simplex > auto_lps * 9 / 10, "{by_simplex} of {auto_lps}");
     }
 }
 
