@@ -353,10 +353,9 @@ pub fn local_geometry(
 /// changes that make it measure the surface rather than its tessellation:
 /// - **the neighbourhood is a ball**: the connected piece of surface within `radius_m`
 ///   of `point` that holds `triangle` (triangles reached through shared vertices while
-///   they come within the radius), integrated by area: pieces wholly in the ball by a
-///   quadrature rule exact for the fit, pieces across its boundary split in four until
-///   under a tenth of the radius across, each whose centroid lies in the ball adding
-///   that centroid with its area as weight;
+///   they come within the radius), integrated by area, exactly for the fit: triangles
+///   wholly in the ball by a degree-4 rule, triangles across its boundary as signed
+///   fan triangles and disc sectors about the ball's foot in their plane;
 /// - **the frame is the patch's mean normal** (the area-weighted sum of its triangle
 ///   normals, turned to agree with `normal`), so that at a wedge the height is measured
 ///   along the bisector and the two faces read as the sharp ridge they are (in one
@@ -365,8 +364,9 @@ pub fn local_geometry(
 /// So U_g does not depend on the mesh's resolution: a cylinder of radius R > `radius_m`
 /// scores about 1/R², a plane and a sphere 0, and a wedge edge of opening angle θ
 /// about (c(θ) / `radius_m`)² with c growing as the wedge sharpens; a piece of surface
-/// that is flat within the ball scores 0 however finely it is meshed. Cost: the
-/// patch's triangles plus a few hundred weighted points; allocates.
+/// that is flat within the ball scores 0 however finely it is meshed. Cost: 6 weighted
+/// points per triangle inside, up to about 200 per triangle across the boundary
+/// (25 to 90 us on the built-in objects at 2 mm); allocates.
 pub fn patch_geometry(
     mesh: &TriMesh,
     adj: &VertexTriangles,
@@ -431,7 +431,6 @@ pub fn patch_geometry(
     seen.insert(triangle);
     let mut samples: Vec<(Point3<f64>, f64)> = Vec::new();
     let mut normal_sum = Vector3::zeros();
-    let leaf = PATCH_LEAF_FRACTION * radius_m;
     while let Some(t) = queue.pop_front() {
         let [a, b, c] = corners_of(t)?;
         if t != triangle && distance_to_triangle(point, &a, &b, &c) > radius_m {
@@ -441,7 +440,7 @@ pub fn patch_geometry(
         let area = area_normal.norm();
         if area > 0.0 {
             let before = samples.len();
-            sample_in_ball(point, radius_m, leaf, [a, b, c], 0, &mut samples);
+            sample_in_ball(point, radius_m, [a, b, c], &mut samples);
             let inside: f64 = samples
                 .get(before..)
                 .map_or(0.0, |s| s.iter().map(|x| x.1).sum());
@@ -478,12 +477,6 @@ pub fn patch_geometry(
     };
     fit_quadric(points, radius_m, samples.len())
 }
-
-/// Pieces of a patch are split until they are under this fraction of the radius across.
-const PATCH_LEAF_FRACTION: f64 = 0.1;
-
-/// Deepest split of one triangle (a 1 m triangle reaches 0.2 mm pieces at depth 13).
-const PATCH_MAX_DEPTH: u32 = 24;
 
 /// At most this many triangles are visited for one patch, so no mesh can make it slow.
 const PATCH_MAX_TRIANGLES: usize = 50_000;
@@ -541,54 +534,139 @@ const DEGREE_4_RULE: [(f64, [f64; 3]); 6] = [
     ),
 ];
 
-/// Adds to `out` weighted points integrating the part of `tri` within `r` of `p`: the
-/// degree-4 rule on pieces wholly inside, else pieces split in four until under `leaf`
-/// across, each giving its centroid and area if the centroid is inside.
+/// Adds to `out` weighted points that integrate the part of `tri` within `r` of `p`
+/// exactly for polynomials of degree 4 (the fit's normal equations on a flat piece;
+/// the angular rule of a boundary arc to about 1e-10).
+///
+/// The ball meets the triangle's plane in a disc about `c`, the foot of `p`. A triangle
+/// wholly inside takes the degree-4 rule. Otherwise the integral over triangle and disc
+/// is the signed sum, over the three edges, of the integral over the fan triangle
+/// (c, edge) and the disc (valid because the disc is star-shaped about c): a piece of the
+/// edge inside the disc gives the whole fan triangle (the degree-4 rule, signed area), a
+/// piece outside gives the disc's sector between its end rays (a polar product rule).
+/// Weights can be negative; they sum to the area inside the ball.
 fn sample_in_ball(
     p: &Point3<f64>,
     r: f64,
-    leaf: f64,
     tri: [Point3<f64>; 3],
-    depth: u32,
     out: &mut Vec<(Point3<f64>, f64)>,
 ) {
     let [a, b, c] = tri;
-    let centroid = Point3::from((a.coords + b.coords + c.coords) / 3.0);
-    let reach = (a - centroid)
-        .norm()
-        .max((b - centroid).norm())
-        .max((c - centroid).norm());
-    let gap = (centroid - p).norm();
-    if gap - reach > r {
+    let area_normal = (b - a).cross(&(c - a)) * 0.5;
+    let area = area_normal.norm();
+    if area.is_nan() || area <= 0.0 {
         return;
     }
-    let area = 0.5 * (b - a).cross(&(c - a)).norm();
-    if gap + reach <= r {
-        // Wholly inside: a rule exact to degree 4 integrates the fit's normal equations
-        // (degree 4 in the coordinates on a flat piece) exactly.
-        for (w, [wa, wb, wc]) in DEGREE_4_RULE {
-            out.push((
-                Point3::from(a.coords * wa + b.coords * wb + c.coords * wc),
-                area * w,
-            ));
+    let n = area_normal / area;
+    let r2 = r * r;
+    if [a, b, c].iter().all(|v| (v - p).norm_squared() <= r2) {
+        push_rule(&tri, area, out);
+        return;
+    }
+    let height = (p - a).dot(&n);
+    if height.abs() >= r {
+        return;
+    }
+    let rho = (r2 - height * height).sqrt();
+    let centre = p - n * height;
+    for (u, v) in [(a, b), (b, c), (c, a)] {
+        // |u + t (v - u) - centre|^2 = rho^2: the piece t in [t_in, t_out] is inside.
+        let d = v - u;
+        let f = u - centre;
+        let (qa, qb, qc) = (
+            d.norm_squared(),
+            2.0 * f.dot(&d),
+            f.norm_squared() - rho * rho,
+        );
+        let disc = qb * qb - 4.0 * qa * qc;
+        let (t_in, t_out) = if qa > 0.0 && disc > 0.0 {
+            let root = disc.sqrt();
+            (
+                ((-qb - root) / (2.0 * qa)).clamp(0.0, 1.0),
+                ((-qb + root) / (2.0 * qa)).clamp(0.0, 1.0),
+            )
+        } else {
+            (1.0, 1.0)
+        };
+        let at = |t: f64| u + d * t;
+        if t_in >= t_out {
+            push_sector(&centre, &n, rho, &u, &v, out);
+            continue;
         }
-        return;
-    }
-    if 2.0 * reach <= leaf || depth >= PATCH_MAX_DEPTH {
-        if gap <= r {
-            out.push((centroid, area));
+        if t_in > 0.0 {
+            push_sector(&centre, &n, rho, &u, &at(t_in), out);
         }
-        return;
-    }
-    let (ab, bc, ca) = (
-        Point3::from((a.coords + b.coords) / 2.0),
-        Point3::from((b.coords + c.coords) / 2.0),
-        Point3::from((c.coords + a.coords) / 2.0),
-    );
-    for piece in [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]] {
-        sample_in_ball(p, r, leaf, piece, depth + 1, out);
+        let (qi, qo) = (at(t_in), at(t_out));
+        let signed = (qi - centre).cross(&(qo - centre)).dot(&n) * 0.5;
+        if signed != 0.0 {
+            push_rule(&[centre, qi, qo], signed, out);
+        }
+        if t_out < 1.0 {
+            push_sector(&centre, &n, rho, &qo, &v, out);
+        }
     }
 }
+
+/// The degree-4 rule on `tri`, weighted by `area` (signed where the caller needs it).
+fn push_rule(tri: &[Point3<f64>; 3], area: f64, out: &mut Vec<(Point3<f64>, f64)>) {
+    let [a, b, c] = tri;
+    for (w, [wa, wb, wc]) in DEGREE_4_RULE {
+        out.push((
+            Point3::from(a.coords * wa + b.coords * wb + c.coords * wc),
+            area * w,
+        ));
+    }
+}
+
+/// The sector of the disc (centre, unit normal `n`, radius `rho`) between the rays to
+/// `from` and `to` (signed by the turn about `n`, under half a turn): Gauss-Legendre in
+/// the radius (3 points, exact for the degree-5 integrand) and in the angle.
+fn push_sector(
+    centre: &Point3<f64>,
+    n: &Vector3<f64>,
+    rho: f64,
+    from: &Point3<f64>,
+    to: &Point3<f64>,
+    out: &mut Vec<(Point3<f64>, f64)>,
+) {
+    let (f, t) = (from - centre, to - centre);
+    let Some(e1) = f.try_normalize(0.0) else {
+        return;
+    };
+    let e2 = n.cross(&e1);
+    let sweep = t.dot(&e2).atan2(t.dot(&e1));
+    if sweep == 0.0 || !sweep.is_finite() {
+        return;
+    }
+    for (xa, wa) in GAUSS_8 {
+        let angle = 0.5 * sweep * (1.0 + xa);
+        let dir = e1 * angle.cos() + e2 * angle.sin();
+        for (xr, wr) in GAUSS_3 {
+            let radius = 0.5 * rho * (1.0 + xr);
+            out.push((centre + dir * radius, 0.25 * sweep * wa * rho * wr * radius));
+        }
+    }
+}
+
+/// Gauss-Legendre nodes and weights on [-1, 1], 3 points (exact to degree 5).
+const GAUSS_3: [(f64, f64); 3] = [
+    (-0.774_596_669_241_483_4, 0.555_555_555_555_555_6),
+    (0.0, 0.888_888_888_888_888_9),
+    (0.774_596_669_241_483_4, 0.555_555_555_555_555_6),
+];
+
+/// Gauss-Legendre nodes and weights on [-1, 1], 8 points (exact to degree 15; an arc's
+/// trigonometric integrand of degree 4 over a third of a turn to about 2e-11).
+const GAUSS_8: [(f64, f64); 8] = [
+    (-0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
+    (-0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
+    (-0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
+    (-0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
+    (0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
+    (0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
+    (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
+    (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
+];
 
 /// Distance from `p` to the triangle `abc` (its closest point by Voronoi regions).
 fn distance_to_triangle(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>, c: &Point3<f64>) -> f64 {
@@ -666,7 +744,9 @@ fn fit_quadric<I: Iterator<Item = (Vector6<f64>, f64, f64)>>(
         .map(|(phi, w, weight)| weight * (w - phi.dot(&coefficients)).powi(2))
         .sum();
     let residual_m = if total_weight > 0.0 {
-        (squared / total_weight).sqrt() * radius
+        // max: a patch's weights can be negative (signed sectors), so round-off can
+        // take an exact zero residual just below it.
+        (squared / total_weight).max(0.0).sqrt() * radius
     } else {
         f64::NAN
     };
@@ -1355,6 +1435,124 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The integral of `f` by the weighted points of `sample_in_ball`.
+    fn ball_integral(
+        p: &Point3<f64>,
+        r: f64,
+        tri: [Point3<f64>; 3],
+        f: impl Fn(&Point3<f64>) -> f64,
+    ) -> f64 {
+        let mut out = Vec::new();
+        sample_in_ball(p, r, tri, &mut out);
+        out.iter().map(|(q, w)| w * f(q)).sum()
+    }
+
+    /// A reference for the same integral: pieces split to 1/2^9 of the triangle, the
+    /// degree-4 rule on those wholly inside, the centroid on those across the boundary.
+    fn fine_integral(
+        p: &Point3<f64>,
+        r: f64,
+        tri: [Point3<f64>; 3],
+        depth: u32,
+        f: &impl Fn(&Point3<f64>) -> f64,
+    ) -> f64 {
+        let [a, b, c] = tri;
+        let area = 0.5 * (b - a).cross(&(c - a)).norm();
+        if [a, b, c].iter().all(|v| (v - p).norm() <= r) {
+            return DEGREE_4_RULE
+                .iter()
+                .map(|(w, [wa, wb, wc])| {
+                    area * w
+                        * f(&Point3::from(
+                            a.coords * *wa + b.coords * *wb + c.coords * *wc,
+                        ))
+                })
+                .sum();
+        }
+        let centroid = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+        if depth == 0 {
+            return if (centroid - p).norm() <= r {
+                area * f(&centroid)
+            } else {
+                0.0
+            };
+        }
+        let (ab, bc, ca) = (
+            Point3::from((a.coords + b.coords) / 2.0),
+            Point3::from((b.coords + c.coords) / 2.0),
+            Point3::from((c.coords + a.coords) / 2.0),
+        );
+        [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]
+            .into_iter()
+            .map(|piece| fine_integral(p, r, piece, depth - 1, f))
+            .sum()
+    }
+
+    #[test]
+    fn the_ball_integration_is_exact_on_discs_and_agrees_with_fine_splitting() {
+        let (r, h) = (0.002, 0.0006);
+        let rho2: f64 = r * r - h * h;
+        let p = Point3::new(0.0, 0.0, 0.0);
+        let big = 10.0 * r;
+        // A triangle covering the whole disc: three sectors; its moments about the centre.
+        let cover = [
+            Point3::new(-big, -big, h),
+            Point3::new(big, -big, h),
+            Point3::new(0.0, big, h),
+        ];
+        let pi = std::f64::consts::PI;
+        let moments: [(&dyn Fn(&Point3<f64>) -> f64, f64); 4] = [
+            (&|_| 1.0, pi * rho2),
+            (&|q| q.x * q.x, pi * rho2 * rho2 / 4.0),
+            (&|q| q.x.powi(4), pi * rho2.powi(3) / 8.0),
+            (&|q| q.x * q.x * q.y * q.y, pi * rho2.powi(3) / 24.0),
+        ];
+        for (f, exact) in moments {
+            let got = ball_integral(&p, r, cover, f);
+            assert!((got - exact).abs() < 1e-10 * exact, "{got} vs {exact}");
+        }
+        // An edge through the centre: the half disc y >= 0.
+        let half = [
+            Point3::new(-big, 0.0, h),
+            Point3::new(big, 0.0, h),
+            Point3::new(0.0, big, h),
+        ];
+        let area = ball_integral(&p, r, half, |_| 1.0);
+        assert!((area - pi * rho2 / 2.0).abs() < 1e-11 * area);
+        let first = ball_integral(&p, r, half, |q| q.y);
+        let exact = 2.0 * rho2.powf(1.5) / 3.0;
+        assert!((first - exact).abs() < 1e-11 * exact, "{first} vs {exact}");
+        // Random triangles about the size of the ball, across its boundary.
+        let mut rng = SplitMix(5);
+        let mut crossing = 0;
+        for _ in 0..40 {
+            let mut corner = || {
+                Point3::new(
+                    (rng.next_f64() - 0.5) * 3.0 * r,
+                    (rng.next_f64() - 0.5) * 3.0 * r,
+                    (rng.next_f64() - 0.5) * 1.5 * r,
+                )
+            };
+            let tri = [corner(), corner(), corner()];
+            let scale = 0.5 * (tri[1] - tri[0]).cross(&(tri[2] - tri[0])).norm();
+            let inside = tri.iter().filter(|v| v.coords.norm() <= r).count();
+            crossing += usize::from(inside > 0 && inside < 3);
+            let fs: [&dyn Fn(&Point3<f64>) -> f64; 4] =
+                [&|_| 1.0, &|q| q.x / r, &|q| (q.y / r).powi(2), &|q| {
+                    (q.x * q.z / (r * r)).powi(2)
+                }];
+            for f in fs {
+                let got = ball_integral(&p, r, tri, f);
+                let want = fine_integral(&p, r, tri, 9, &f);
+                assert!(
+                    (got - want).abs() < 2e-4 * scale,
+                    "{got} vs {want} (area {scale})"
+                );
+            }
+        }
+        assert!(crossing > 10, "{crossing}");
     }
 
     #[test]

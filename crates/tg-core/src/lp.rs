@@ -1,5 +1,5 @@
-//! The one general grasp LP (thesis 5.3.3.2) on clarabel, and its three instances
-//! E_h (eq. 5.5), E_i (eq. 5.4) and U_tau (eq. 5.6).
+//! The one general grasp LP (thesis 5.3.3.2), and its three instances E_h (eq. 5.5),
+//! E_i (eq. 5.4) and U_tau (eq. 5.6), on a certified dense simplex backed by clarabel.
 //!
 //! The thesis' program, for contacts `C_1 .. C_nc`, fixed external wrenches
 //! `W-bar_1 .. W-bar_k` and variable external wrenches `W_1 .. W_v`:
@@ -52,14 +52,29 @@
 //! then (P) is unbounded or infeasible, which one the same matrices decide with a
 //! zero objective in (P) ([`AssembledLp::solve`]).
 //!
+//! **Two solvers, one problem.** With the default [`LpMethod::Auto`], a problem
+//! whose every contact is a pyramid (or frictionless) goes first to a dense two-phase
+//! simplex (the crate's `simplex` module) on (P) itself (the transposed rows of (D) are its
+//! columns, the `u_i >= 0` rows the slacks of the caps). It returns a value only with a
+//! certificate recomputed from the original data: primal feasibility and nonnegative
+//! reduced costs (optimality, by weak duality) or a Farkas vector (infeasibility), to
+//! 1e-9. Everything it cannot certify, and every exact-cone problem, goes to clarabel
+//! on (D), and [`LpOutcome::solver`] says which decided. Why: these LPs are so small
+//! (6 rows, ~40 columns) that clarabel's ~10 interior-point iterations cost ~17 us each
+//! in sparse-machinery overhead, where a tableau pivot costs well under a microsecond;
+//! measured on the bench's real grasps the simplex is 20x to 30x faster and decides all
+//! of them, and the scipy check compares both solvers to HiGHS case by case.
+//! [`LpMethod::Clarabel`] sends everything to clarabel.
+//!
 //! Units: forces N, torques N m about the centre of mass, object frame. The torque
 //! rows of the equilibrium are divided internally by a length (the largest contact
 //! distance from the centre of mass) for conditioning; that does not change the
 //! solution.
 //!
-//! A problem never panics or hangs: clarabel runs with an iteration and a time
-//! limit, and every solver status maps to an [`LpStatus`] and a value (thesis 5.3.5
-//! reports solver freezes on degenerate inputs).
+//! A problem never panics or hangs: the simplex has a pivot limit (then clarabel
+//! takes over), clarabel runs with an iteration and a time limit, and every solver
+//! status maps to an [`LpStatus`] and a value (thesis 5.3.5 reports solver freezes on
+//! degenerate inputs).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{

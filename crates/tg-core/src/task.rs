@@ -50,7 +50,7 @@
 //!
 //! Measured (1/m^2): edge min 2.4e8 (the cleaver's front corner, where the edge meets the
 //! square front), 5th percentiles 4.1e8 to 1.4e9, medians 5.3e8 to 1.7e9; flat faces max
-//! 1.5; the rest: medians 1.5e3 to 5.2e3, 99th percentiles 1.1e6 to 8.4e6, max 8.3e7 (the
+//! 1.5; the rest: medians 1.5e3 to 5.2e3, 99th percentiles 1.1e6 to 8.4e6, max 8.1e7 (the
 //! kitchen knife's spine 22 mm from its tip). [`U_G_CUT_THRESHOLD_PER_M2`] = 1e8 lies
 //! between the rest's maximum and the edge's minimum: every edge point passes (by 2.4x at
 //! the worst), every flat face point fails, and so does every spine, heel and handle
@@ -58,7 +58,7 @@
 //! three. With it, cut's argmax over 5000 unbiased Barrett grasps per blade (the
 //! `task_argmax` example, `no_robustness` mode) lies on the cutting edge of every
 //! built-in blade: kitchen knife 0.03 mm from the edge line, paring knife 0.51 mm,
-//! cleaver 0.97 mm, dagger 0.46 mm, sword 1.18 mm. The value holds for any mesh that
+//! cleaver 0.97 mm, dagger 0.46 mm, sword 0.17 mm. The value holds for any mesh that
 //! resolves the shape at 2 mm; a patch radius of another size needs its own threshold
 //! ([`TaskConfig::u_g_threshold_per_m2`]), as U_g scales like 1/radius^2 at an edge.
 //!
