@@ -651,7 +651,7 @@ fn push_sector(
 /// Gauss-Legendre nodes and weights on [-1, 1], 3 points (exact to degree 5).
 const GAUSS_3: [(f64, f64); 3] = [
     (-0.774_596_669_241_483_4, 0.555_555_555_555_555_6),
-    (0.0, 0.888_888_888_888_888_9),
+    (0.0, 0.888_888_888_888_889),
     (0.774_596_669_241_483_4, 0.555_555_555_555_555_6),
 ];
 
@@ -660,10 +660,10 @@ const GAUSS_3: [(f64, f64); 3] = [
 const GAUSS_8: [(f64, f64); 8] = [
     (-0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
     (-0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
-    (-0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
-    (-0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
-    (0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
-    (0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
+    (-0.525_532_409_916_329, 0.313_706_645_877_887_3),
+    (-0.183_434_642_495_649_8, 0.362_683_783_378_362),
+    (0.183_434_642_495_649_8, 0.362_683_783_378_362),
+    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
     (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
     (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
 ];
@@ -1437,6 +1437,9 @@ mod tests {
         }
     }
 
+    /// A function integrated over a patch piece.
+    type Integrand<'a> = dyn Fn(&Point3<f64>) -> f64 + 'a;
+
     /// The integral of `f` by the weighted points of `sample_in_ball`.
     fn ball_integral(
         p: &Point3<f64>,
@@ -1503,7 +1506,7 @@ mod tests {
             Point3::new(0.0, big, h),
         ];
         let pi = std::f64::consts::PI;
-        let moments: [(&dyn Fn(&Point3<f64>) -> f64, f64); 4] = [
+        let moments: [(&Integrand<'_>, f64); 4] = [
             (&|_| 1.0, pi * rho2),
             (&|q| q.x * q.x, pi * rho2 * rho2 / 4.0),
             (&|q| q.x.powi(4), pi * rho2.powi(3) / 8.0),
@@ -1539,10 +1542,9 @@ mod tests {
             let scale = 0.5 * (tri[1] - tri[0]).cross(&(tri[2] - tri[0])).norm();
             let inside = tri.iter().filter(|v| v.coords.norm() <= r).count();
             crossing += usize::from(inside > 0 && inside < 3);
-            let fs: [&dyn Fn(&Point3<f64>) -> f64; 4] =
-                [&|_| 1.0, &|q| q.x / r, &|q| (q.y / r).powi(2), &|q| {
-                    (q.x * q.z / (r * r)).powi(2)
-                }];
+            let fs: [&Integrand<'_>; 4] = [&|_| 1.0, &|q| q.x / r, &|q| (q.y / r).powi(2), &|q| {
+                (q.x * q.z / (r * r)).powi(2)
+            }];
             for f in fs {
                 let got = ball_integral(&p, r, tri, f);
                 let want = fine_integral(&p, r, tri, 9, &f);
