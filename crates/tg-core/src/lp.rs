@@ -98,7 +98,8 @@ const EQUILIBRIUM_TOL: f64 = 1e-6;
 /// Solver limits and tolerances for every grasp LP.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LpSettings {
-    /// Interior-point iteration limit (clarabel `max_iter`).
+    /// Interior-point iteration limit (clarabel `max_iter`). The simplex has its own
+    /// pivot limit (50 per row and column), past which clarabel takes the problem.
     pub max_iter: u32,
     /// Wall-clock limit per solve, seconds (clarabel `time_limit`): a last guard only,
     /// far above any normal solve, because a limit that can bite on a loaded machine
