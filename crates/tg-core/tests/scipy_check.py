@@ -89,24 +89,32 @@ def grasp_lp(case, fixed, variable, cap, objective):
         b_ub.append(0.0)
         if objective == "min_normal":
             c[9 * i + 8] = 1.0
-    for l, w in enumerate(variable):
-        a_eq[:, 9 * nc + l] = w
+    for k, w in enumerate(variable):
+        a_eq[:, 9 * nc + k] = w
         bounds.append((0, None))
     if objective == "max_w0":
         c[9 * nc] = -1.0
     b_eq = -np.asarray(fixed, dtype=float)
     if n == 0:
         ok = np.allclose(b_eq, 0)
-        return (0.0, "optimal") if ok else (math.inf if objective == "min_normal" else -math.inf, "infeasible")
-    res = linprog(
-        c,
-        A_ub=np.array(a_ub) if a_ub else None,
-        b_ub=np.array(b_ub) if b_ub else None,
-        A_eq=a_eq,
-        b_eq=b_eq,
-        bounds=bounds,
-        method="highs",
-    )
+        if ok:
+            return 0.0, "optimal"
+        return (math.inf if objective == "min_normal" else -math.inf), "infeasible"
+    # HiGHS' default choice now and then stops on numerical difficulties (status 4,
+    # about 1 LP in 40000 of the random check): its interior point and then its dual
+    # simplex, still HiGHS, decide those.
+    for method in ("highs", "highs-ipm", "highs-ds"):
+        res = linprog(
+            c,
+            A_ub=np.array(a_ub) if a_ub else None,
+            b_ub=np.array(b_ub) if b_ub else None,
+            A_eq=a_eq,
+            b_eq=b_eq,
+            bounds=bounds,
+            method=method,
+        )
+        if res.status in (0, 2, 3):
+            break
     sign = 1.0 if objective == "min_normal" else -1.0
     if res.status == 0:
         return sign * float(res.fun), "optimal"
@@ -114,7 +122,7 @@ def grasp_lp(case, fixed, variable, cap, objective):
         return (math.inf if objective == "min_normal" else -math.inf), "infeasible"
     if res.status == 3:
         return (-math.inf if objective == "min_normal" else math.inf), "unbounded"
-    return math.nan, "failed:%d" % res.status
+    return math.nan, f"failed:{res.status}"
 
 
 def check(case, physics):
@@ -134,7 +142,8 @@ def check(case, physics):
     torque = case["inertia"] * physics["alpha"] * zg
     out["e_i"] = grasp_lp(case, np.concatenate([np.zeros(3), torque]), [reaction], None, "min_normal")
     weight = case["mass"] * physics["g"] * nu
-    val, status = grasp_lp(case, np.concatenate([weight, np.zeros(3)]), [reaction], physics["f_max"], "max_w0")
+    fixed = np.concatenate([weight, np.zeros(3)])
+    val, status = grasp_lp(case, fixed, [reaction], physics["f_max"], "max_w0")
     if status == "infeasible":
         val = 0.0  # issue 4: U_tau of an infeasible problem is 0
     out["u_tau"] = (val, status)
