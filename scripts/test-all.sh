@@ -56,7 +56,9 @@ export TG_GEN="$root/target/release/tg-gen"
 
 # --- Python: lint, wheel, tests ----------------------------------------------------
 say "ruff"
-"$venv/bin/ruff" check "$root/tests" "$root/python" "$root/crates/tg-py/python"
+# Every Python file of the repository (the scipy checks and benches under crates/ too);
+# ruff skips what .gitignore ignores (the venv, target/).
+"$venv/bin/ruff" check "$root"
 say "maturin: build and install the tgrasp wheel"
 rm -rf "$root/target/wheels"
 (cd "$root/crates/tg-py" && "$venv/bin/maturin" build --release --locked -q -i "$py" -o "$root/target/wheels")

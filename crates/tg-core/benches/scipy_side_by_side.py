@@ -56,16 +56,20 @@ def build(case, fixed, variable, cap, objective):
         a_ub[i, 9 * i + 8] = -mu
         if objective == "min_normal":
             c[9 * i + 8] = 1.0
-    for l, w in enumerate(variable):
-        a_eq[:, 9 * nc + l] = w
+    for k, w in enumerate(variable):
+        a_eq[:, 9 * nc + k] = w
         bounds.append((0, None))
     if objective == "max_w0":
         c[9 * nc] = -1.0
-    return dict(c=c, A_ub=a_ub, b_ub=np.zeros(nc), A_eq=a_eq, b_eq=-np.asarray(fixed, dtype=float), bounds=bounds, method="highs")
+    b_eq = -np.asarray(fixed, dtype=float)
+    return dict(c=c, A_ub=a_ub, b_ub=np.zeros(nc), A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
 
 
 def problems_of(case, physics):
-    eh = [build(case, np.concatenate([np.array(g, float), np.zeros(3)]), [], None, "min_normal") for g in scipy_check.GRAVITY]
+    eh = [
+        build(case, np.concatenate([np.array(g, float), np.zeros(3)]), [], None, "min_normal")
+        for g in scipy_check.GRAVITY
+    ]
     pu, nu = np.array(case["use_point"]), np.array(case["use_normal"])
     nu = nu / np.linalg.norm(nu)
     reaction = scipy_check.wrench(pu, -nu, case["com"])
@@ -97,19 +101,22 @@ def hull_eps(edges):
 
 
 def main():
-    path = sys.argv[1] if len(sys.argv) > 1 else os.path.join("target", "tgrasp-bench", "metrics_problems.json")
+    default = os.path.join("target", "tgrasp-bench", "metrics_problems.json")
+    path = sys.argv[1] if len(sys.argv) > 1 else default
     with open(path) as f:
         data = json.load(f)
     cases, physics = data["cases"], data["physics"]
     built = [problems_of(c, physics) for c in cases]
     # The prebuilt problems are scipy_check's: same optimum.
-    for case, (eh, ei, _) in zip(cases, built):
-        ref = scipy_check.grasp_lp(case, np.concatenate([np.array(scipy_check.GRAVITY[0], float), np.zeros(3)]), [], None, "min_normal")
+    for case, (eh, _, _) in zip(cases, built, strict=True):
+        fixed = np.concatenate([np.array(scipy_check.GRAVITY[0], float), np.zeros(3)])
+        ref = scipy_check.grasp_lp(case, fixed, [], None, "min_normal")
         res = linprog(**eh[0])
         assert res.status == 0 and abs(res.fun - ref[0]) <= 1e-9 * max(1.0, abs(ref[0])), (res.fun, ref)
     edges = [np.asarray(c["edges"], float) for c in cases]
     contacts = sum(len(c["contacts"]) for c in cases) / len(cases)
-    print(f"{len(cases)} problems, {contacts:.1f} contacts on average, scipy {__import__('scipy').__version__}")
+    version = __import__("scipy").__version__
+    print(f"{len(cases)} problems, {contacts:.1f} contacts on average, scipy {version}")
     rows = [
         ("wrench_hull (ConvexHull)", per_problem_us(lambda e: ConvexHull(e), edges)),
         ("wrench_hull (ConvexHull, QJ)", per_problem_us(lambda e: ConvexHull(e, qhull_options="QJ"), edges)),
