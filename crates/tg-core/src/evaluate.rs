@@ -750,7 +750,7 @@ mod scipy_real_grasps {
     use crate::grasp::GraspConfig;
     use crate::hand::Hand;
     use crate::metrics::epsilon_of_wrenches;
-    use crate::metrics::scipy_check::{number, same, same_epsilon, same_lp, v3};
+    use crate::metrics::scipy_check::{number, paired_lps, same, same_epsilon, same_lp, tally, v3};
     use crate::wrench::{ContactFrame, FrictionModel, edge_wrenches};
     use serde_json::{Value, json};
 
@@ -886,17 +886,9 @@ mod scipy_real_grasps {
             if !same(vol, their_vol, 1e-12) {
                 failures.push(format!("{tag}: volume ours {vol} scipy {their_vol}"));
             }
-            let lps = eh
-                .iter()
-                .zip(r["e_h"].as_array().unwrap())
-                .map(|(o, t)| ("E_h", o, t))
-                .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])]);
-            for (what, o, t) in lps {
-                match o.status {
-                    LpStatus::Solved | LpStatus::AlmostSolved => lp_solved += 1,
-                    LpStatus::Infeasible => lp_infeasible += 1,
-                    _ => {}
-                }
+            assert_eq!(r["e_h"].as_array().map(Vec::len), Some(6));
+            for (what, o, t) in paired_lps(eh, ei, ut, r) {
+                tally(o.status, &mut lp_solved, &mut lp_infeasible);
                 if t[1].as_str().is_some_and(|st| st.starts_with("failed")) {
                     scipy_failed.push(format!(
                         "{tag}: {what}: ours {} {:?}, scipy {}",

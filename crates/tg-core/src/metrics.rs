@@ -1009,6 +1009,30 @@ pub(crate) mod scipy_check {
         same(ours, theirs, 1e-9) || (boundary(ours) && boundary(theirs))
     }
 
+    /// Our nine LP outcomes of one case (E_h x 6, E_i, U_tau), each with its name and
+    /// scipy's result for it (`r` is one entry of the script's `results`).
+    pub(crate) fn paired_lps<'a>(
+        eh: &'a [LpOutcome; 6],
+        ei: &'a LpOutcome,
+        ut: &'a LpOutcome,
+        r: &'a Value,
+    ) -> impl Iterator<Item = (&'static str, &'a LpOutcome, &'a Value)> {
+        let theirs = r["e_h"].as_array().map_or(&[][..], |a| a.as_slice());
+        eh.iter()
+            .zip(theirs)
+            .map(|(o, t)| ("E_h", o, t))
+            .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])])
+    }
+
+    /// Counts a solved or an infeasible outcome.
+    pub(crate) fn tally(status: LpStatus, solved: &mut usize, infeasible: &mut usize) {
+        match status {
+            LpStatus::Solved | LpStatus::AlmostSolved => *solved += 1,
+            LpStatus::Infeasible => *infeasible += 1,
+            _ => {}
+        }
+    }
+
     pub(crate) fn same_lp(ours: &LpOutcome, theirs: &Value) -> Result<(), String> {
         let value = number(&theirs[0]);
         let status = theirs[1].as_str().unwrap_or("?");
@@ -1147,17 +1171,9 @@ pub(crate) mod scipy_check {
                 failures.push(format!("case {k}: volume ours {vol} scipy {their_vol}"));
             }
             for (method, (eh, ei, ut)) in ["auto", "clarabel"].iter().zip(lps) {
-                let lps = eh
-                    .iter()
-                    .zip(r["e_h"].as_array().unwrap())
-                    .map(|(o, t)| ("E_h", o, t))
-                    .chain([("E_i", ei, &r["e_i"]), ("U_tau", ut, &r["u_tau"])]);
-                for (name, o, t) in lps {
-                    match o.status {
-                        LpStatus::Solved | LpStatus::AlmostSolved => lp_solved += 1,
-                        LpStatus::Infeasible => lp_infeasible += 1,
-                        _ => {}
-                    }
+                assert_eq!(r["e_h"].as_array().map(Vec::len), Some(6));
+                for (name, o, t) in paired_lps(eh, ei, ut, r) {
+                    tally(o.status, &mut lp_solved, &mut lp_infeasible);
                     if *method == "auto" {
                         auto_lps += 1;
                         by_simplex += usize::from(o.solver == LpSolver::Simplex);
