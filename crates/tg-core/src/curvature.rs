@@ -1630,7 +1630,10 @@ mod tests {
             let gs = patch_geometry(&scaled, &adj, t, &(p * s), &n, 0.004 * s).unwrap();
             let unit = 1.0 / 0.03;
             prop_assert!((gs.u_g * s * s - g.u_g).abs() <= 1e-6 * unit * unit, "{} vs {}", gs.u_g * s * s, g.u_g);
-            prop_assert_eq!(gs.neighbours, g.neighbours);
+            prop_assert!((gs.k1 * s - g.k1).abs() <= 1e-6 * unit && (gs.k2 * s - g.k2).abs() <= 1e-6 * unit);
+            // Not the point counts: where an edge grazes the ball's boundary, rounding
+            // at one scale can add a sector of (nearly) zero sweep that the other lacks;
+            // its weights are (nearly) zero, so the integrals above agree regardless.
         }
     }
 }
