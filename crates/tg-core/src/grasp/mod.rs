@@ -335,6 +335,8 @@ pub struct GraspSim {
     levers: Vec<Vec<(usize, f64)>>,
     /// Link pairs whose collisions the hand enables, both with shapes.
     self_pairs: Vec<(usize, usize)>,
+    /// Per link, per joint: whether the joint is on the link's path from the palm.
+    paths: Vec<Vec<bool>>,
 }
 
 impl std::fmt::Debug for GraspSim {
@@ -373,12 +375,24 @@ impl GraspSim {
             .into_iter()
             .filter(|&(a, b)| has_shapes(a) && has_shapes(b))
             .collect();
+        let paths = (0..hand.links().len())
+            .map(|l| {
+                let mut on = vec![false; hand.joints().len()];
+                for j in hand.joint_path(l) {
+                    if let Some(slot) = on.get_mut(j) {
+                        *slot = true;
+                    }
+                }
+                on
+            })
+            .collect();
         Ok(Self {
             hand,
             config,
             shapes,
             levers,
             self_pairs,
+            paths,
         })
     }
 
@@ -505,16 +519,29 @@ impl GraspSim {
         let max_travel = self.config.max_approach.min(pass);
         let mut hit: Option<f64> = None;
         if max_travel > 0.0 {
+            // Front shapes first: they usually hit first, and the earliest hit so far
+            // bounds every later cast. A shape whose bounding sphere cannot reach the
+            // object's box before that is not cast at all.
+            let near_side = -object.shape.support(&-approach);
+            let mut order: Vec<(f64, Isometry3<f64>, &LinkShape)> = Vec::new();
             for (l, shapes) in self.shapes.iter().enumerate() {
                 let link = palm_b * rel.get(l).copied().unwrap_or_else(Isometry3::identity);
                 for s in shapes {
-                    let limit = hit.unwrap_or(max_travel);
-                    if let Some(t) =
-                        parry::cast_linear(&link, s, &approach, &object.shape, limit, 0.25 * tau)?
-                        && hit.is_none_or(|h| t < h)
-                    {
-                        hit = Some(t);
-                    }
+                    let front = (link * s.centre).coords.dot(&approach) + s.radius;
+                    order.push((front, link, s));
+                }
+            }
+            order.sort_by(|a, b| b.0.total_cmp(&a.0));
+            for (front, link, s) in order {
+                let limit = hit.unwrap_or(max_travel);
+                if near_side - front - 0.25 * tau >= limit {
+                    continue;
+                }
+                if let Some(t) =
+                    parry::cast_linear(&link, s, &approach, &object.shape, limit, 0.25 * tau)?
+                    && hit.is_none_or(|h| t < h)
+                {
+                    hit = Some(t);
                 }
             }
         }
@@ -715,6 +742,10 @@ fn lever_arms(
     Ok(out)
 }
 
+/// Above this bounding-box gap (m) a link pair's distance bound is that gap, not GJK's
+/// exact distance: steps a little shorter, each far cheaper.
+const FAR_LINK_GAP: f64 = 3e-3;
+
 /// A (link, object) or (link, link) pair tracked by conservative advancement.
 #[derive(Debug, Clone, Copy)]
 struct Pair {
@@ -881,10 +912,29 @@ impl<'a> CloseState<'a> {
     /// each joint's transform kept while its value is unchanged (held posture DoFs and
     /// stopped joints cost nothing).
     fn poses(&mut self, s: f64) -> Vec<Isometry3<f64>> {
+        self.poses_of(s, None)
+    }
+
+    /// [`Self::poses`] of the links of `pair` and their ancestors only (every link when
+    /// `None`); the other entries are the palm pose. The poses computed are the same bits.
+    fn poses_of(&mut self, s: f64, pair: Option<&Pair>) -> Vec<Isometry3<f64>> {
         let sim = self.sim;
         let hand = &sim.hand;
+        let on_path = |l: usize, j: usize| {
+            sim.paths
+                .get(l)
+                .and_then(|p| p.get(j))
+                .copied()
+                .unwrap_or(false)
+        };
         let mut rel = vec![Isometry3::identity(); hand.links().len()];
         for (j, joint) in hand.joints().iter().enumerate() {
+            if let Some(p) = pair
+                && !on_path(p.a, j)
+                && !p.b.is_some_and(|b| on_path(b, j))
+            {
+                continue;
+            }
             let value = match joint.kind {
                 JointKind::Fixed => 0.0,
                 _ => joint.clamp(self.joint_value(j, s)),
@@ -940,8 +990,9 @@ impl<'a> CloseState<'a> {
     }
 
     /// The smallest distance between the pair's shapes (a lower bound, exact up to the
-    /// contact threshold for object pairs (see [`Self::exactness`]), exact for link pairs,
-    /// or `cap` if it is at least that), the witness shape indices, and for an object pair
+    /// contact threshold for object pairs (see [`Self::exactness`]), exact for link pairs
+    /// up to [`FAR_LINK_GAP`] (their bounding boxes' gap beyond), or `cap` if it is at
+    /// least that), the witness shape indices, and for an object pair
     /// the closest points (object, link) and triangle when known.
     fn distance(
         &self,
@@ -974,7 +1025,13 @@ impl<'a> CloseState<'a> {
                     let sb = shapes.get(b).map_or(empty, |s| s.as_slice());
                     let pb = poses.get(b).copied().unwrap_or_else(Isometry3::identity);
                     for (k, bs) in sb.iter().enumerate() {
-                        let d = parry::distance_between(&pa, a, &pb, bs)?;
+                        // Far apart, the boxes' gap is bound enough and ten times cheaper.
+                        let gap = parry::box_gap(&pa, a, &pb, bs);
+                        let d = if gap > FAR_LINK_GAP {
+                            gap
+                        } else {
+                            parry::distance_between(&pa, a, &pb, bs)?
+                        };
                         if d < best.0 {
                             best = (d, i, k, None, None);
                         }
@@ -1227,7 +1284,7 @@ impl<'a> CloseState<'a> {
             let Some(p) = self.pairs.get(k).copied() else {
                 return Ok(());
             };
-            let poses = self.poses(s);
+            let poses = self.poses_of(s, Some(&p));
             let speed = self.pair_speed(&p);
             // Farther than the pair can travel before every DoF ends needs no exact value.
             let cap = speed * self.horizon(s) + 2.0 * tau;

@@ -8,9 +8,10 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::partitioning::BvhNode;
+use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
 use parry3d_f64::query::{
-    self, ClosestPoints, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher,
-    QueryDispatcher, ShapeCastOptions,
+    self, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, QueryDispatcher,
+    ShapeCastOptions,
 };
 use parry3d_f64::shape::{
     Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape,
@@ -336,12 +337,24 @@ pub(super) fn overlaps(
         return Ok(true);
     }
     if object.closed {
-        // A shape that meets no triangle is either wholly inside or wholly outside.
+        // A shape that meets no triangle is either wholly inside or wholly outside, so
+        // any one of its points decides. Its point farthest out from the object's box
+        // centre is usually outside the box, which proves "outside" for the price of a
+        // support query; only otherwise is the point-in-mesh test needed.
         use parry3d_f64::query::PointQuery;
-        let centre = link * s.centre;
-        return Ok(object
-            .mesh
-            .contains_point(&Pose::IDENTITY, to_vec(&centre.coords)));
+        let aabb = object.mesh.local_aabb();
+        let centre = to_vec(&(link * s.centre).coords);
+        let out = (centre - aabb.center())
+            .try_normalize()
+            .unwrap_or(Vector::X);
+        let probe = s
+            .dyn_shape()
+            .as_support_map()
+            .map_or(centre, |support| support.support_point(&pose, out));
+        if probe.cmplt(aabb.mins).any() || probe.cmpgt(aabb.maxs).any() {
+            return Ok(false);
+        }
+        return Ok(object.mesh.contains_point(&Pose::IDENTITY, probe));
     }
     Ok(false)
 }
@@ -595,10 +608,12 @@ impl Extents {
     }
 
     /// A lower bound on the distance to the triangles of a tree node (0 if none found),
-    /// cheapest tests first, stopping once the bound reaches `enough`: the world axes; the
-    /// node's slab normal (with the shape's bounding box, then exactly); the shape's own
-    /// axes and the hint against the tighter of the node's axis-aligned and oriented boxes;
-    /// the node's other box axes with the shape's bounding box.
+    /// stopping once the bound reaches `enough`: the world axes; the shape's own axes and
+    /// the hint against the tighter of the node's axis-aligned and oriented boxes; the
+    /// node's slab normal (with the shape's bounding box, then exactly). Most nodes a
+    /// search meets are not pruned and pay for every test, so the order is by how often
+    /// a test prunes (measured on the grasp bench: the world axes and the link's own axes
+    /// prune nearly all; the node's two in-plane box axes almost never, and are left out).
     fn gap_to_node(&self, node: &Node, support: &dyn SupportMap, pose: &Pose, enough: f64) -> f64 {
         let mut gap = 0.0f64;
         for k in 0..3 {
@@ -608,18 +623,6 @@ impl Extents {
         }
         if gap >= enough {
             return gap;
-        }
-        let n = node.axes[0];
-        let (lo, hi) = self.project_box(n);
-        gap = gap.max(node.lo[0] - hi).max(lo - node.hi[0]);
-        if gap >= enough {
-            return gap;
-        }
-        if self.cuboid.is_none() {
-            gap = gap.max(self.gap_along(support, pose, n, node.lo[0], node.hi[0]));
-            if gap >= enough {
-                return gap;
-            }
         }
         let c = (node.mins + node.maxs) * 0.5;
         let h = (node.maxs - node.mins) * 0.5;
@@ -642,11 +645,13 @@ impl Extents {
                 return gap;
             }
         }
-        for i in 1..3 {
-            let (lo, hi) = self.project_box(node.axes[i]);
-            gap = gap.max(node.lo[i] - hi).max(lo - node.hi[i]);
+        let n = node.axes[0];
+        let (lo, hi) = self.project_box(n);
+        gap = gap.max(node.lo[0] - hi).max(lo - node.hi[0]);
+        if gap >= enough || self.cuboid.is_some() {
+            return gap;
         }
-        gap
+        gap.max(self.gap_along(support, pose, n, node.lo[0], node.hi[0]))
     }
 
     /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the box.
@@ -780,18 +785,27 @@ pub(super) fn distance_to_object(
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let closest = std::cell::Cell::new(None);
+    // GJK starts from the last separating direction (object to link) when there is one:
+    // the support point of the difference there is already the likely closest pair.
+    let init_dir = hint.map(to_vec);
     let gjk = |id: u32, best: f64| {
         let t = mesh.triangle(id);
-        match query::details::closest_points_support_map_support_map(&pose, &t, support, best) {
-            ClosestPoints::WithinMargin(p_obj, p_link) => {
-                let p_link = pose * p_link;
+        match query::details::closest_points_support_map_support_map_with_params(
+            &pose,
+            &t,
+            support,
+            best,
+            &mut VoronoiSimplex::new(),
+            init_dir,
+        ) {
+            GJKResult::ClosestPoints(p_obj, p_link, _) => {
                 let d = (p_link - p_obj).length();
                 (d < best).then(|| {
                     closest.set(Some((to_point(p_obj), to_point(p_link))));
                     d
                 })
             }
-            ClosestPoints::Intersecting => {
+            GJKResult::Intersection => {
                 closest.set(None);
                 Some(0.0)
             }
@@ -861,6 +875,51 @@ impl Exactness {
             (best / RELAX).max(relaxed_above)
         }
     }
+}
+
+/// A lower bound on the distance between two link shapes: the largest gap between their
+/// bounding boxes along the 15 separating axes of two boxes (0 if none separates them).
+/// Costs about a tenth of [`distance_between`] and is near the distance when the boxes
+/// are far apart.
+pub(super) fn box_gap(
+    la: &Isometry3<f64>,
+    a: &LinkShape,
+    lb: &Isometry3<f64>,
+    b: &LinkShape,
+) -> f64 {
+    let frame = |l: &Isometry3<f64>, s: &LinkShape| {
+        let pose = to_pose(&(l * s.local));
+        let (c, h) = s.local_box;
+        let r = pose.rotation;
+        (
+            pose * c,
+            [
+                r * Vector::X * h.x,
+                r * Vector::Y * h.y,
+                r * Vector::Z * h.z,
+            ],
+            [r * Vector::X, r * Vector::Y, r * Vector::Z],
+        )
+    };
+    let (ca, ha, ua) = frame(la, a);
+    let (cb, hb, ub) = frame(lb, b);
+    let between = cb - ca;
+    let gap_along = |u: Vector| {
+        let reach = |h: &[Vector; 3]| h[0].dot(u).abs() + h[1].dot(u).abs() + h[2].dot(u).abs();
+        between.dot(u).abs() - reach(&ha) - reach(&hb)
+    };
+    let mut gap = 0.0f64;
+    for u in ua.iter().chain(&ub) {
+        gap = gap.max(gap_along(*u));
+    }
+    for x in &ua {
+        for y in &ub {
+            if let Some(u) = x.cross(*y).try_normalize() {
+                gap = gap.max(gap_along(u));
+            }
+        }
+    }
+    gap
 }
 
 /// The distance between two link shapes (0 when they touch or overlap), by GJK.
