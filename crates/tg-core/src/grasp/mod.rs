@@ -42,7 +42,9 @@
 //!    fingers the same way.
 //! 4. **Contacts.** parry contact manifolds of every link shape against each nearby
 //!    triangle with the contact threshold as prediction: a face lying on the object gives
-//!    the clipped patch corners, not one point. Points closer than the threshold are
+//!    the clipped patch corners, not one point. (The nearby triangles are found with the
+//!    link's last separating direction from the closing phase as one more separating
+//!    axis, which only rules out triangles farther than the threshold.) Points closer than the threshold are
 //!    contacts; on a curved surface that includes the band around the tangent point where
 //!    the gap is still under the threshold, as in GraspIt!. Duplicates within
 //!    [`GraspConfig::merge_radius`] on both bodies (same link) are merged keeping the
@@ -561,6 +563,7 @@ impl GraspSim {
         let mut closing = CloseState::new(self, &object.shape, palm, &joints0, &dofs);
         closing.run()?;
         let (joints, dofs) = closing.finish();
+        let hints = closing.hints();
 
         // 4. Contacts.
         let poses: Vec<Isometry3<f64>> = self
@@ -569,7 +572,7 @@ impl GraspSim {
             .into_iter()
             .map(|p| palm * p.pose)
             .collect();
-        let contacts = self.contacts(&object.shape, &poses, &mu)?;
+        let contacts = self.contacts(&object.shape, &poses, &hints, &mu)?;
         let status = if contacts.is_empty() {
             GraspStatus::NoContactAfterClose
         } else {
@@ -596,11 +599,14 @@ impl GraspSim {
         Ok(false)
     }
 
-    /// The merged contacts of every link with the object (links at `poses`, object frame).
+    /// The merged contacts of every link with the object (links at `poses`, object frame);
+    /// `hints` (per link, a direction from the object to the link, e.g. the closing
+    /// phase's last) sharpen the search's bounds and change nothing else.
     fn contacts(
         &self,
         object: &ObjectShape,
         poses: &[Isometry3<f64>],
+        hints: &[Option<Vector3<f64>>],
         mu: &[f64],
     ) -> Result<Vec<Contact>, GraspError> {
         let tau = self.config.contact_threshold;
@@ -609,8 +615,9 @@ impl GraspSim {
         let mut raw: Vec<RawContact> = Vec::new();
         for (l, (shapes, pose)) in self.shapes.iter().zip(poses).enumerate() {
             raw.clear();
+            let hint = hints.get(l).copied().flatten();
             for s in shapes {
-                parry::manifold_contacts(pose, s, object, tau, &mut raw)?;
+                parry::manifold_contacts(pose, s, object, tau, hint.as_ref(), &mut raw)?;
             }
             // Closest first (stable, so ties keep parry's order): each point then survives
             // only if no closer one lies within the radius on both bodies.
@@ -1347,5 +1354,18 @@ impl<'a> CloseState<'a> {
             .map(|d| self.dof_value(d, f64::INFINITY))
             .collect();
         (joints, dofs)
+    }
+
+    /// Per link, the last separating direction (object to link) its object pair found.
+    fn hints(&self) -> Vec<Option<Vector3<f64>>> {
+        let mut hints = vec![None; self.sim.hand.links().len()];
+        for p in &self.pairs {
+            if p.b.is_none()
+                && let Some(slot) = hints.get_mut(p.a)
+            {
+                *slot = p.hint;
+            }
+        }
+        hints
     }
 }

@@ -1017,12 +1017,17 @@ pub(super) struct RawContact {
 }
 
 /// Every contact-manifold point of a link shape with the object closer than `prediction`:
-/// a face lying on the object gives its clipped patch, not one point.
+/// a face lying on the object gives its clipped patch, not one point. `hint` (object
+/// frame, e.g. the link's last separating direction) is one more separating axis for the
+/// search: near a contact it is about the contact normal, which rules out most triangles
+/// that a tilted face's own axes let through (a triangle it rules out is farther than
+/// `prediction`, so it changes no contact).
 pub(super) fn manifold_contacts(
     link: &Isometry3<f64>,
     s: &LinkShape,
     object: &ObjectShape,
     prediction: f64,
+    hint: Option<&Vector3<f64>>,
     out: &mut Vec<RawContact>,
 ) -> Result<(), GraspError> {
     let shape_pose = link * s.local;
@@ -1031,7 +1036,7 @@ pub(super) fn manifold_contacts(
     let Some(support) = shape.as_support_map() else {
         return Err(unsupported("contact manifolds of a non-convex link shape"));
     };
-    let extents = s.extents(&pose, support, None);
+    let extents = s.extents(&pose, support, hint.map(to_vec));
     let mesh = &object.mesh;
     let pos12 = pose.inverse();
     let mut near: Vec<u32> = Vec::new();

@@ -1110,6 +1110,41 @@ fn unbiased_pregrasps_on_a_box_never_penetrate() {
     assert!(ok > 30, "{ok} of 60 ok");
 }
 
+#[test]
+fn the_closing_phase_hints_change_no_contact() {
+    // The contact search takes each link's last separating direction as one more
+    // separating axis; it must only prune, never change a contact.
+    let sphere = uv_sphere([0.0; 3], 0.04, 100, 51);
+    let block = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
+    let sim = barrett();
+    for mesh in [sphere, block] {
+        let max_radius = mesh
+            .vertices
+            .iter()
+            .map(|v| v.coords.norm())
+            .fold(0.0, f64::max);
+        let mapper = PregraspMapper::new(&mesh, Point3::origin(), max_radius).unwrap();
+        let object = GraspObject::new(&mesh).unwrap();
+        let mut stream = crate::stream::Stream::new(11, 2, 0);
+        let mut compared = 0;
+        for _ in 0..40 {
+            let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
+            let out = sim.simulate(&object, &mapper.unbiased(&x)).unwrap();
+            if out.status != GraspStatus::Ok {
+                continue;
+            }
+            let mu: Vec<f64> = out.contacts.first().map_or(vec![], |c| vec![c.mu; 16]);
+            let none = vec![None; out.link_poses.len()];
+            let plain = sim
+                .contacts(&object.shape, &out.link_poses, &none, &mu)
+                .unwrap();
+            assert_eq!(plain, out.contacts);
+            compared += 1;
+        }
+        assert!(compared > 20, "{compared} ok grasps compared");
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
     #[test]
