@@ -542,6 +542,15 @@ impl Extents {
         out
     }
 
+    /// Makes the unit `u` the hint axis (replacing any), with the shape's extent along it.
+    fn set_hint(&mut self, shape: &dyn SupportMap, pose: &Pose, u: Vector) {
+        let (lo, hi) = self.project(shape, pose, u);
+        self.axes[6] = u;
+        self.lo[6] = lo;
+        self.hi[6] = hi;
+        self.count = 7;
+    }
+
     /// The interval `(min, max)` of `x . u` over the shape (`shape` at `pose`).
     fn project(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector) -> (f64, f64) {
         match &self.cuboid {
@@ -781,13 +790,13 @@ pub(super) fn distance_to_object(
             .map_err(|_| unsupported("distance"))?;
         return Ok((d.distance.min(cap), None, None));
     };
-    let extents = s.extents(&pose, support, hint.map(to_vec));
+    let extents = std::cell::RefCell::new(s.extents(&pose, support, hint.map(to_vec)));
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let closest = std::cell::Cell::new(None);
-    // GJK starts from the last separating direction (object to link) when there is one:
-    // the support point of the difference there is already the likely closest pair.
-    let init_dir = hint.map(to_vec);
+    // GJK starts from the latest separating direction (object to link) when there is
+    // one: the support point of the difference there is already the likely closest pair.
+    let direction = std::cell::Cell::new(hint.map(to_vec));
     let gjk = |id: u32, best: f64| {
         let t = mesh.triangle(id);
         match query::details::closest_points_support_map_support_map_with_params(
@@ -796,12 +805,18 @@ pub(super) fn distance_to_object(
             support,
             best,
             &mut VoronoiSimplex::new(),
-            init_dir,
+            direction.get(),
         ) {
             GJKResult::ClosestPoints(p_obj, p_link, _) => {
                 let d = (p_link - p_obj).length();
                 (d < best).then(|| {
                     closest.set(Some((to_point(p_obj), to_point(p_link))));
+                    // The new best's direction becomes the search's extra axis: the
+                    // near-best neighbours of a smooth patch lie just beyond it along it.
+                    if let Some(u) = (p_link - p_obj).try_normalize() {
+                        direction.set(Some(u));
+                        extents.borrow_mut().set_hint(support, &pose, u);
+                    }
                     d
                 })
             }
@@ -827,14 +842,17 @@ pub(super) fn distance_to_object(
     let best = object.tree.find_best(
         start,
         level,
-        |node: &Node, cut| extents.gap_to_node(node, support, &pose, cut),
+        |node: &Node, cut| extents.borrow().gap_to_node(node, support, &pose, cut),
         |id, best| {
             if id >= n || Some(id) == warm {
                 return None;
             }
             let t = mesh.triangle(id);
             let cut = level(best);
-            if extents.gap_to_triangle(&t, object.plane(id), support, &pose, cut) >= cut {
+            let gap = extents
+                .borrow()
+                .gap_to_triangle(&t, object.plane(id), support, &pose, cut);
+            if gap >= cut {
                 return None;
             }
             gjk(id, best)
