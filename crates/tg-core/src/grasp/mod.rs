@@ -935,6 +935,7 @@ impl<'a> CloseState<'a> {
                 .unwrap_or(false)
         };
         let mut rel = vec![Isometry3::identity(); hand.links().len()];
+        let mut poses = vec![self.palm; hand.links().len()];
         for (j, joint) in hand.joints().iter().enumerate() {
             if let Some(p) = pair
                 && !on_path(p.a, j)
@@ -962,9 +963,12 @@ impl<'a> CloseState<'a> {
                 .unwrap_or_else(Isometry3::identity);
             if let Some(child) = rel.get_mut(joint.child) {
                 *child = parent * tf;
+                if let Some(pose) = poses.get_mut(joint.child) {
+                    *pose = self.palm * *child;
+                }
             }
         }
-        rel.into_iter().map(|p| self.palm * p).collect()
+        poses
     }
 
     /// The velocity (per unit time) of the point `p` carried by link `l`.
