@@ -57,10 +57,13 @@
 //! Everything is deterministic (single-threaded, no hashing-order dependence, fresh
 //! parry workspaces): the same inputs give bit-identical outcomes.
 //!
-//! Performance (bench `grasp`, one core): most of the Barrett time is the closing phase's
-//! distances near contact, where a flat link face almost tangent to a finely tessellated
-//! surface leaves many near-best triangles per query; the surface tree's slabs, the warm
-//! start and the relaxed bounds keep those searches short.
+//! Performance (bench `grasp` and example `grasp_timing`, one core): about three quarters
+//! of a Barrett grasp is the closing phase's object distances (about 100 per grasp on a
+//! 10k-triangle sphere: two thirds far from contact, where a finger sweeping past the
+//! object shortens its distance slowly against its speed bound, and the rest near it,
+//! where a flat link face almost tangent to a finely tessellated surface leaves many
+//! near-best triangles per query). The surface tree's slabs, the warm start, the hint axis
+//! updated by each better triangle and the relaxed bounds keep those searches short.
 
 pub mod friction;
 mod parry;
