@@ -539,7 +539,7 @@ impl GraspSim {
             order.sort_by(|a, b| b.0.total_cmp(&a.0));
             for (front, link, s) in order {
                 let limit = hit.unwrap_or(max_travel);
-                if near_side - front - 0.25 * tau >= limit {
+                if near_side - front - 0.25 * tau > limit {
                     continue;
                 }
                 if let Some(t) =
