@@ -1083,16 +1083,21 @@ fn degenerate_triangles_are_skipped_and_indices_kept() {
 
 // ------------------------------------------------------------------ many pregrasps
 
-#[test]
-fn unbiased_pregrasps_on_a_box_never_penetrate() {
-    let mesh = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
+/// The unbiased pregrasp mapper of a mesh centred on the origin, and the mesh prepared.
+fn unbiased_setup(mesh: &TriMesh) -> (PregraspMapper, GraspObject) {
     let max_radius = mesh
         .vertices
         .iter()
         .map(|v| v.coords.norm())
         .fold(0.0, f64::max);
-    let mapper = PregraspMapper::new(&mesh, Point3::origin(), max_radius).unwrap();
-    let object = GraspObject::new(&mesh).unwrap();
+    let mapper = PregraspMapper::new(mesh, Point3::origin(), max_radius).unwrap();
+    (mapper, GraspObject::new(mesh).unwrap())
+}
+
+#[test]
+fn unbiased_pregrasps_on_a_box_never_penetrate() {
+    let mesh = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
+    let (mapper, object) = unbiased_setup(&mesh);
     let sim = barrett();
     let mut stream = crate::stream::Stream::new(7, 1, 0);
     let mut ok = 0;
@@ -1118,13 +1123,7 @@ fn the_closing_phase_hints_change_no_contact() {
     let block = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
     let sim = barrett();
     for mesh in [sphere, block] {
-        let max_radius = mesh
-            .vertices
-            .iter()
-            .map(|v| v.coords.norm())
-            .fold(0.0, f64::max);
-        let mapper = PregraspMapper::new(&mesh, Point3::origin(), max_radius).unwrap();
-        let object = GraspObject::new(&mesh).unwrap();
+        let (mapper, object) = unbiased_setup(&mesh);
         let mut stream = crate::stream::Stream::new(11, 2, 0);
         let mut compared = 0;
         for _ in 0..40 {
