@@ -903,6 +903,100 @@ impl<'a> CloseState<'a> {
         })
     }
 
+    /// A bound on the speed of every point of link `l` (links at `poses`, evaluated at
+    /// `s`) that holds from `s` until the next stop: `now + growth * (t - s)`.
+    ///
+    /// `now` is the largest over the link's shape vertices (a bounding sphere for round
+    /// shapes) of `sum_j |rate_j| dist(p, axis_j)` over its moving revolute joints, plus
+    /// the rates of its prismatic ones: the distance to an axis is convex in the point, so
+    /// the vertex maximum bounds the whole shape, and a sum of per-joint magnitudes holds
+    /// whichever joints stop. Only the joints after `j` on the path change the distance to
+    /// `j`'s axis, each by at most its rate times its lever arm, which gives `growth`.
+    /// The lever arms of [`Self::link_speed`] hold in every configuration; this bound is
+    /// the one of the configuration at hand (a Barrett distal link bent at its coupling
+    /// moves at about 70% of its lever-arm bound).
+    fn link_motion(&self, l: usize, poses: &[Isometry3<f64>]) -> (f64, f64) {
+        let hand = &self.sim.hand;
+        let Some(levers) = self.sim.levers.get(l) else {
+            return (0.0, 0.0);
+        };
+        // (rate, axis, origin) of the moving revolute joints; the prismatic rates' sum.
+        let mut axes: Vec<(f64, Vector3<f64>, Point3<f64>)> = Vec::with_capacity(levers.len());
+        let mut sliding = 0.0;
+        let mut growth = 0.0;
+        let mut after = 0.0; // sum over the later joints of |rate| * lever arm
+        for &(j, arm) in levers.iter().rev() {
+            let rate = self.joint_rate(j).abs();
+            if rate == 0.0 {
+                continue;
+            }
+            let Some(joint) = hand.joints().get(j) else {
+                continue;
+            };
+            match joint.kind {
+                JointKind::Revolute => {
+                    let parent = poses
+                        .get(joint.parent)
+                        .copied()
+                        .unwrap_or_else(Isometry3::identity);
+                    let frame = parent * joint.origin;
+                    let axis = frame.rotation * joint.axis.into_inner();
+                    axes.push((rate, axis, Point3::from(frame.translation.vector)));
+                    growth += rate * after;
+                }
+                JointKind::Prismatic => sliding += rate,
+                JointKind::Fixed => {}
+            }
+            after += rate * arm;
+        }
+        let speed_at = |p: &Point3<f64>, pad: f64| {
+            axes.iter()
+                .map(|(rate, axis, origin)| rate * (axis.cross(&(p - origin)).norm() + pad))
+                .sum::<f64>()
+        };
+        let pose = poses.get(l).copied().unwrap_or_else(Isometry3::identity);
+        let mut now = 0.0f64;
+        for shape in self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice()) {
+            if shape.corners.is_empty() {
+                now = now.max(speed_at(&(pose * shape.centre), shape.radius));
+            } else {
+                for c in &shape.corners {
+                    now = now.max(speed_at(&(pose * c), 0.0));
+                }
+            }
+        }
+        // Round-off in the distances must not make the bound fall short.
+        ((now + sliding) * (1.0 + 1e-9), growth * (1.0 + 1e-9))
+    }
+
+    /// The speed bound and the time to travel `step` for pair `p` evaluated at `poses`:
+    /// the configuration's bound of [`Self::link_motion`] where it is the tighter, else
+    /// the lever-arm bound `lever`.
+    fn pair_step(&self, p: &Pair, poses: &[Isometry3<f64>], lever: f64, step: f64) -> (f64, f64) {
+        let (mut now, mut growth) = self.link_motion(p.a, poses);
+        if let Some(b) = p.b {
+            let (n, g) = self.link_motion(b, poses);
+            now += n;
+            growth += g;
+        }
+        let fallback = (lever, step / lever);
+        if now <= 0.0 || now >= lever {
+            return fallback;
+        }
+        // The travel within dt is at most (now + growth dt) dt; solve for dt = step.
+        let dt = if growth > 0.0 {
+            2.0 * step / (now + (now * now + 4.0 * growth * step).sqrt())
+        } else {
+            step / now
+        };
+        let speed = now + growth * dt;
+        if speed >= lever {
+            fallback
+        } else {
+            (speed, dt)
+        }
+    }
+
     fn pair_speed(&self, p: &Pair) -> f64 {
         self.link_speed(p.a) + p.b.map_or(0.0, |b| self.link_speed(b))
     }
@@ -1321,12 +1415,13 @@ impl<'a> CloseState<'a> {
             };
             match step {
                 Some(step) if speed > 0.0 => {
+                    let (speed, dt) = self.pair_step(&p, &poses, speed, step);
                     if let Some(slot) = self.pairs.get_mut(k) {
                         *slot = Pair {
                             s,
                             d,
                             speed,
-                            due: s + step / speed,
+                            due: s + dt,
                             hint,
                             tri: tri.or(p.tri),
                             ..p

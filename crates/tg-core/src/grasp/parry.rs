@@ -255,6 +255,9 @@ pub(super) struct LinkShape {
     pub radius: f64,
     /// The shape's bounding box in its parry frame: centre and half extents.
     local_box: (Vector, Vector),
+    /// The vertices of a box or convex hull in the link frame (empty for round shapes):
+    /// a convex function of the point, such as the distance to an axis, peaks at one.
+    pub corners: Vec<Point3<f64>>,
 }
 
 impl LinkShape {
@@ -292,8 +295,22 @@ impl LinkShape {
         let sphere = parry.compute_local_bounding_sphere();
         let aabb = parry.compute_local_aabb();
         let local_box = ((aabb.mins + aabb.maxs) * 0.5, (aabb.maxs - aabb.mins) * 0.5);
+        let corners = if let Some(c) = parry.as_cuboid() {
+            let h = c.half_extents;
+            (0..8)
+                .map(|k| {
+                    let sign = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+                    local * Point3::new(sign(1) * h.x, sign(2) * h.y, sign(4) * h.z)
+                })
+                .collect()
+        } else if let Some(hull) = parry.as_convex_polyhedron() {
+            hull.points().iter().map(|&v| local * to_point(v)).collect()
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             local_box,
+            corners,
             local,
             centre: local * to_point(sphere.center),
             radius: sphere.radius,

@@ -807,6 +807,78 @@ fn rotational_sweep_agrees_with_parry_nonlinear_cast() {
 }
 
 #[test]
+fn the_configuration_speed_bound_holds_along_the_closing_motion() {
+    // Every shape vertex (and the shapes are their vertices' hulls) must move no farther
+    // over [s, s + t] than the bound's integral `now t + growth t^2 / 2`, in the open
+    // hand's closing motion and after a breakaway stop of a proximal joint.
+    let sim = barrett();
+    let mesh = cuboid(mm([-5.0, -5.0, 300.0]), mm([5.0, 5.0, 310.0]));
+    let object = GraspObject::new(&mesh).unwrap();
+    let dofs = sim.hand().clamp_dofs(&[0.7, 0.0, 0.0, 0.0]).unwrap();
+    let joints = sim.hand().joint_values(&dofs).unwrap();
+    let palm = Isometry3::identity();
+    let corners_at = |closing: &mut CloseState, s: f64, l: usize| -> Vec<Point3<f64>> {
+        let pose = closing.poses(s)[l];
+        sim.shapes[l]
+            .iter()
+            .flat_map(|shape| shape.corners.iter().map(move |c| pose * c))
+            .collect()
+    };
+    let distal = [
+        link(&sim, "f1_distal"),
+        link(&sim, "f2_distal"),
+        link(&sim, "f3_distal"),
+    ];
+    let mut tighter = 0;
+    for frozen in [false, true] {
+        let mut closing = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
+        if frozen {
+            closing.freeze(joint(&sim, "f1_j1"), 0.4);
+        }
+        for s in [0.0, 0.3, 0.9, 1.5] {
+            for l in 1..sim.hand().links().len() {
+                if closing.link_speed(l) == 0.0 {
+                    continue;
+                }
+                let poses = closing.poses(s);
+                let (now, growth) = closing.link_motion(l, &poses);
+                assert!(
+                    now <= closing.link_speed(l) * (1.0 + 1e-9),
+                    "link {l}: {now}"
+                );
+                if distal.contains(&l) && now < 0.9 * closing.link_speed(l) {
+                    tighter += 1;
+                }
+                let start = corners_at(&mut closing, s, l);
+                for t in [1e-3, 0.01, 0.05, 0.2, 0.5] {
+                    let end = corners_at(&mut closing, s + t, l);
+                    let moved = start
+                        .iter()
+                        .zip(&end)
+                        .map(|(a, b)| (b - a).norm())
+                        .fold(0.0, f64::max);
+                    // The bound itself changes no faster than `growth` (either way: the
+                    // distances to the axes change at most that fast).
+                    let later = closing.poses(s + t);
+                    let (now_t, _) = closing.link_motion(l, &later);
+                    assert!(
+                        (now_t - now).abs() <= growth * t * (1.0 + 1e-9) + 1e-12,
+                        "link {l}, s {s}, t {t}: {now_t} vs {now} + {growth} t"
+                    );
+                    let bound = now * t + 0.5 * growth * t * t;
+                    assert!(
+                        moved <= bound * (1.0 + 1e-9),
+                        "link {l}, s {s}, t {t}, frozen {frozen}: moved {moved} > {bound}"
+                    );
+                }
+            }
+        }
+    }
+    // The point of the bound: the bent distal links move well under their lever bound.
+    assert!(tighter >= 12, "{tighter}");
+}
+
+#[test]
 fn fast_sweeps_never_tunnel_through_thin_walls() {
     // The jaw closes from 80 mm on a blade 1 mm thick placed off-centre: finger 2 must stop
     // at it whatever its position (the DoF is coupled, so the first touch stops both).
