@@ -752,6 +752,10 @@ fn lever_arms(
     Ok(out)
 }
 
+/// [`CloseState::link_motion`] keeps this many moving hinges per link (more: the lever
+/// bound is used).
+const MAX_HINGES: usize = 8;
+
 /// Above this bounding-box gap (m) a link pair's distance bound is that gap, not GJK's
 /// exact distance: steps a little shorter, each far cheaper.
 const FAR_LINK_GAP: f64 = 3e-3;
@@ -920,8 +924,11 @@ impl<'a> CloseState<'a> {
         let Some(levers) = self.sim.levers.get(l) else {
             return (0.0, 0.0);
         };
-        // (rate, axis, origin) of the moving revolute joints; the prismatic rates' sum.
-        let mut axes: Vec<(f64, Vector3<f64>, Point3<f64>)> = Vec::with_capacity(levers.len());
+        let pose = poses.get(l).copied().unwrap_or_else(Isometry3::identity);
+        let to_link = pose.inverse();
+        // (rate, axis, a point on it) of the moving revolute joints, in the link frame.
+        let mut hinges = [(0.0, Vector3::zeros(), Point3::origin()); MAX_HINGES];
+        let mut count = 0;
         let mut sliding = 0.0;
         let mut growth = 0.0;
         let mut after = 0.0; // sum over the later joints of |rate| * lever arm
@@ -935,13 +942,18 @@ impl<'a> CloseState<'a> {
             };
             match joint.kind {
                 JointKind::Revolute => {
+                    let Some(slot) = hinges.get_mut(count) else {
+                        // More hinges than kept: the lever-arm bound stands.
+                        return (f64::INFINITY, 0.0);
+                    };
                     let parent = poses
                         .get(joint.parent)
                         .copied()
                         .unwrap_or_else(Isometry3::identity);
-                    let frame = parent * joint.origin;
+                    let frame = to_link * parent * joint.origin;
                     let axis = frame.rotation * joint.axis.into_inner();
-                    axes.push((rate, axis, Point3::from(frame.translation.vector)));
+                    *slot = (rate, axis, Point3::from(frame.translation.vector));
+                    count += 1;
                     growth += rate * after;
                 }
                 JointKind::Prismatic => sliding += rate,
@@ -949,19 +961,20 @@ impl<'a> CloseState<'a> {
             }
             after += rate * arm;
         }
+        let hinges = hinges.get(..count).unwrap_or(&[]);
         let speed_at = |p: &Point3<f64>, pad: f64| {
-            axes.iter()
+            hinges
+                .iter()
                 .map(|(rate, axis, origin)| rate * (axis.cross(&(p - origin)).norm() + pad))
                 .sum::<f64>()
         };
-        let pose = poses.get(l).copied().unwrap_or_else(Isometry3::identity);
         let mut now = 0.0f64;
         for shape in self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice()) {
             if shape.corners.is_empty() {
-                now = now.max(speed_at(&(pose * shape.centre), shape.radius));
+                now = now.max(speed_at(&shape.centre, shape.radius));
             } else {
                 for c in &shape.corners {
-                    now = now.max(speed_at(&(pose * c), 0.0));
+                    now = now.max(speed_at(c, 0.0));
                 }
             }
         }
