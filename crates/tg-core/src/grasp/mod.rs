@@ -22,7 +22,10 @@
 //!    of the pair can move per unit `s`, the pair cannot meet before `s + d / B`. `B`
 //!    sums, over the moving joints from the palm to the link, |joint rate| times a lever
 //!    arm that holds in every configuration (chain lengths plus the link's bounding
-//!    sphere). This is exact in the sense the approach is (a pair is never advanced past
+//!    sphere), or, where tighter, the bound of the configuration at hand: the largest over
+//!    the link's shape vertices of the summed |rate| times distance to each moving axis,
+//!    grown by how fast those distances can change until the next stop (a bent Barrett
+//!    distal link moves at about 70% of its lever bound). This is exact in the sense the approach is (a pair is never advanced past
 //!    its first contact, whatever the geometry's thickness) and it handles every joint
 //!    chain: a Barrett distal link turns about two parallel axes at once while its
 //!    proximal joint still moves, which is no single fixed-centre rotation, so parry's
@@ -64,6 +67,12 @@
 //! where a flat link face almost tangent to a finely tessellated surface leaves many
 //! near-best triangles per query). The surface tree's slabs, the warm start, the hint axis
 //! updated by each better triangle and the relaxed bounds keep those searches short.
+//! Three ways to take fewer steps were measured and dropped, because each search grew
+//! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
+//! bound holds both ways in time), cutting the proximal boxes into slabs with their own
+//! speeds, and a search keyed by time to impact in which every object point moves, seen
+//! from a link turning about one hinge, at the rate times its distance from the axis
+//! (half the proximal evaluations, but each search had to open the fast-moving far nodes).
 
 pub mod friction;
 mod parry;
