@@ -1216,6 +1216,108 @@ fn the_closing_phase_hints_change_no_contact() {
     }
 }
 
+#[test]
+fn contact_manifolds_match_parry_for_triangles_around_the_threshold() {
+    // The contact search skips the manifold of a triangle whose GJK distance is at least
+    // the threshold. Against parry's own manifold of the same pair, with triangles placed
+    // from touching to twice the threshold off a box link's and a hull link's faces, the
+    // points must be the same.
+    use parry3d_f64::math::Vector as PVec;
+    use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
+    use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Triangle};
+    let sim = barrett();
+    let mut stream = crate::stream::Stream::new(5, 3, 0);
+    let mut next = || stream.next_f64();
+    let (mut beyond, mut with_points) = (0, 0);
+    for name in ["f1_proximal", "f1_distal"] {
+        let l = link(&sim, name);
+        let link_shape = &sim.shapes[l][0];
+        let geometry = &sim.hand().links()[l].shapes[0].geometry;
+        let reference: Box<dyn parry3d_f64::shape::Shape> = match geometry {
+            crate::hand::Geometry::Box { half_extents } => {
+                Box::new(Cuboid::new(parry::to_vec(half_extents)))
+            }
+            crate::hand::Geometry::ConvexHull { points } => {
+                let pts: Vec<PVec> = points.iter().map(|p| parry::to_vec(&p.coords)).collect();
+                Box::new(ConvexPolyhedron::from_convex_hull(&pts).unwrap())
+            }
+            _ => unreachable!(),
+        };
+        for _ in 0..400 {
+            // A link pose, then a small triangle just outside one of the shape's faces
+            // (along a random outward direction from the shape's centre).
+            let axis = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5);
+            let pose = Isometry3::new(
+                Vector3::new(next(), next(), next()) * 0.05,
+                axis.normalize() * (next() * PI),
+            );
+            let frame = pose * link_shape.local;
+            let dir = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+            let support = reference.as_support_map().unwrap();
+            let far = support.local_support_point(parry::to_vec(&(frame.rotation.inverse() * dir)));
+            let on = frame * Point3::new(far.x, far.y, far.z);
+            let gap = next() * 2.0 * TAU;
+            let c = on + dir * gap;
+            let (u, v) = (
+                dir.cross(&Vector3::x()).normalize(),
+                dir.cross(&Vector3::y()).normalize(),
+            );
+            let size = (1.0 + 4.0 * next()) * MM;
+            let tilt = (next() - 0.5) * 0.2;
+            let corners = [
+                c + u * size,
+                c + (v * 0.9 - u * 0.5) * size + dir * tilt * size,
+                c - (v * 0.9 + u * 0.5) * size - dir * tilt * size,
+            ];
+            let mesh = TriMesh {
+                vertices: corners.to_vec(),
+                triangles: vec![[0, 1, 2]],
+            };
+            let Ok(object) = GraspObject::new(&mesh) else {
+                continue;
+            };
+            let mut ours = Vec::new();
+            parry::manifold_contacts(&pose, link_shape, &object.shape, TAU, None, &mut ours)
+                .unwrap();
+            let tri = Triangle::new(
+                parry::to_vec(&corners[0].coords),
+                parry::to_vec(&corners[1].coords),
+                parry::to_vec(&corners[2].coords),
+            );
+            let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
+            DefaultQueryDispatcher
+                .contact_manifold_convex_convex(
+                    &parry::to_pose(&frame).inverse(),
+                    &*reference,
+                    &tri,
+                    None,
+                    None,
+                    TAU,
+                    &mut manifold,
+                )
+                .unwrap();
+            let theirs: Vec<f64> = manifold
+                .points
+                .iter()
+                .filter(|p| !p.dist.is_nan() && p.dist < TAU)
+                .map(|p| p.dist)
+                .collect();
+            let got: Vec<f64> = ours.iter().map(|c| c.separation).collect();
+            assert_eq!(got, theirs, "{name}: gap {gap}");
+            if theirs.is_empty() {
+                beyond += 1;
+            } else {
+                with_points += 1;
+            }
+        }
+    }
+    // Both sides of the threshold were met.
+    assert!(
+        with_points > 100 && beyond > 100,
+        "{with_points} with points, {beyond} beyond"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
     #[test]
