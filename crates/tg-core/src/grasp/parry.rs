@@ -1089,12 +1089,6 @@ pub(super) fn manifold_contacts(
         if extents.gap_to_triangle(&t, object.plane(id), support, &pose, prediction) >= prediction {
             continue;
         }
-        // A third of the triangles the bounds let through lie beyond the threshold (a
-        // tilted face's axes are loose), and GJK costs a fraction of a manifold: no
-        // manifold point is closer than the shapes' distance.
-        if query::details::distance_support_map_support_map(&pose, &t, support) >= prediction {
-            continue;
-        }
         // A fresh manifold each time: reusing one would make results history-dependent.
         let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
         DefaultQueryDispatcher

@@ -1218,10 +1218,10 @@ fn the_closing_phase_hints_change_no_contact() {
 
 #[test]
 fn contact_manifolds_match_parry_for_triangles_around_the_threshold() {
-    // The contact search skips the manifold of a triangle whose GJK distance is at least
-    // the threshold. Against parry's own manifold of the same pair, with triangles placed
-    // from touching to twice the threshold off a box link's and a hull link's faces, the
-    // points must be the same.
+    // The contact search skips the manifold of a triangle whose separating-axis bound is
+    // at least the threshold. Against parry's own manifold of the same pair, with
+    // triangles placed from touching to twice the threshold off a box link's and a hull
+    // link's faces, the points must be the same.
     use parry3d_f64::math::Vector as PVec;
     use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
     use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Triangle};
