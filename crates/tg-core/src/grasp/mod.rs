@@ -25,10 +25,11 @@
 //!    sphere), or, where tighter, the bound of the configuration at hand: the largest over
 //!    the link's shape vertices of the summed |rate| times distance to each moving axis,
 //!    grown by how fast those distances can change until the next stop (a bent Barrett
-//!    distal link moves at about 70% of its lever bound). This is exact in the sense the approach is (a pair is never advanced past
-//!    its first contact, whatever the geometry's thickness) and it handles every joint
-//!    chain: a Barrett distal link turns about two parallel axes at once while its
-//!    proximal joint still moves, which is no single fixed-centre rotation, so parry's
+//!    distal link moves at about 70% of its lever bound). This is exact in the sense the
+//!    approach is (a pair is never advanced past its first contact, whatever the
+//!    geometry's thickness) and it handles every joint chain: a Barrett distal link
+//!    turns about two parallel axes at once while its proximal joint still moves, which
+//!    is no single fixed-centre rotation, so parry's
 //!    `cast_shapes_nonlinear` cannot express it (a test checks the two agree where parry's
 //!    can: one hinge). Distances come from GJK against the candidate triangles of a
 //!    nearer-first search of the object's surface tree (boxes plus normal slabs, see
@@ -916,7 +917,7 @@ impl<'a> CloseState<'a> {
         })
     }
 
-    /// A bound on the speed of every point of link `l` (links at `poses`, evaluated at
+    /// A bound on the speed of every point of link `l` (links at `poses`, taken at time
     /// `s`) that holds from `s` until the next stop: `now + growth * (t - s)`.
     ///
     /// `now` is the largest over the link's shape vertices (a bounding sphere for round
