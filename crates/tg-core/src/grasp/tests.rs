@@ -1296,13 +1296,21 @@ fn contact_manifolds_match_parry_for_triangles_around_the_threshold() {
                     &mut manifold,
                 )
                 .unwrap();
-            let theirs: Vec<f64> = manifold
+            let theirs: Vec<(f64, Point3<f64>)> = manifold
                 .points
                 .iter()
                 .filter(|p| !p.dist.is_nan() && p.dist < TAU)
-                .map(|p| p.dist)
+                .map(|p| {
+                    (
+                        p.dist,
+                        Point3::new(p.local_p2.x, p.local_p2.y, p.local_p2.z),
+                    )
+                })
                 .collect();
-            let got: Vec<f64> = ours.iter().map(|c| c.separation).collect();
+            let got: Vec<(f64, Point3<f64>)> = ours
+                .iter()
+                .map(|c| (c.separation, c.object_point))
+                .collect();
             assert_eq!(got, theirs, "{name}: gap {gap}");
             if theirs.is_empty() {
                 beyond += 1;
