@@ -1039,12 +1039,16 @@ impl<'a> CloseState<'a> {
     /// each joint's transform kept while its value is unchanged (held posture DoFs and
     /// stopped joints cost nothing).
     fn poses(&mut self, s: f64) -> Vec<Isometry3<f64>> {
-        self.poses_of(s, None)
+        let mut poses = Vec::new();
+        self.poses_of(s, None, &mut poses);
+        poses
     }
 
-    /// [`Self::poses`] of the links of `pair` and their ancestors only (every link when
-    /// `None`); the other entries are the palm pose. The poses computed are the same bits.
-    fn poses_of(&mut self, s: f64, pair: Option<&Pair>) -> Vec<Isometry3<f64>> {
+    /// [`Self::poses`] into `poses`, of the links of `pair` and their ancestors only
+    /// (every link when `None`); the other entries are the palm pose. The poses computed
+    /// are the same bits. `poses` is a buffer the closing loop reuses, so an evaluation
+    /// allocates nothing.
+    fn poses_of(&mut self, s: f64, pair: Option<&Pair>, poses: &mut Vec<Isometry3<f64>>) {
         let sim = self.sim;
         let hand = &sim.hand;
         let on_path = |l: usize, j: usize| {
@@ -1054,8 +1058,10 @@ impl<'a> CloseState<'a> {
                 .copied()
                 .unwrap_or(false)
         };
-        let mut rel = vec![Isometry3::identity(); hand.links().len()];
-        let mut poses = vec![self.palm; hand.links().len()];
+        // Link poses relative to the palm, then in the object frame; a link's parent
+        // comes before it in joint order, so one pass fills both.
+        poses.clear();
+        poses.resize(hand.links().len(), Isometry3::identity());
         for (j, joint) in hand.joints().iter().enumerate() {
             if let Some(p) = pair
                 && !on_path(p.a, j)
@@ -1077,18 +1083,17 @@ impl<'a> CloseState<'a> {
                     t
                 }
             };
-            let parent = rel
+            let parent = poses
                 .get(joint.parent)
                 .copied()
                 .unwrap_or_else(Isometry3::identity);
-            if let Some(child) = rel.get_mut(joint.child) {
+            if let Some(child) = poses.get_mut(joint.child) {
                 *child = parent * tf;
-                if let Some(pose) = poses.get_mut(joint.child) {
-                    *pose = self.palm * *child;
-                }
             }
         }
-        poses
+        for pose in poses.iter_mut() {
+            *pose = self.palm * *pose;
+        }
     }
 
     /// The velocity (per unit time) of the point `p` carried by link `l`.
@@ -1358,6 +1363,7 @@ impl<'a> CloseState<'a> {
         let tau = self.sim.config.contact_threshold;
         let (stop_gap, target) = (0.5 * tau, 0.25 * tau);
         let mut evaluations = 0usize;
+        let mut poses = Vec::with_capacity(self.sim.hand.links().len());
         loop {
             // The next DoF to reach its end, and the next pair due.
             let mut end: Option<(f64, usize)> = None;
@@ -1415,7 +1421,7 @@ impl<'a> CloseState<'a> {
             let Some(p) = self.pairs.get(k).copied() else {
                 return Ok(());
             };
-            let poses = self.poses_of(s, Some(&p));
+            self.poses_of(s, Some(&p), &mut poses);
             let speed = self.pair_speed(&p);
             // Farther than the pair can travel before every DoF ends needs no exact value.
             let cap = speed * self.horizon(s) + 2.0 * tau;

@@ -462,8 +462,8 @@ fn slab_window(lo: f64, hi: f64, v: f64, b_lo: f64, b_hi: f64) -> (f64, f64) {
 fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
     let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
     for (a, b) in windows {
-        enter = enter.max(a);
-        leave = leave.min(b);
+        enter = above(enter, a);
+        leave = below(leave, b);
     }
     if enter <= leave && !enter.is_nan() {
         enter
@@ -614,14 +614,14 @@ impl Extents {
     fn gap_along(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector, lo: f64, hi: f64) -> f64 {
         let (b_lo, b_hi) = self.project_box(u);
         if self.cuboid.is_some() {
-            return (b_lo - hi).max(lo - b_hi);
+            return above(b_lo - hi, lo - b_hi);
         }
         // The shape lies inside its box, so the exact gaps are at least the box's; of the
         // two sides at most one can be positive, the one the box favours.
         if b_lo - hi >= lo - b_hi {
-            (self.lowest(shape, pose, u) - hi).max(lo - b_hi)
+            above(self.lowest(shape, pose, u) - hi, lo - b_hi)
         } else {
-            (b_lo - hi).max(lo + self.lowest(shape, pose, -u))
+            above(b_lo - hi, lo + self.lowest(shape, pose, -u))
         }
     }
 
@@ -643,9 +643,8 @@ impl Extents {
     fn gap_to_node(&self, node: &Node, support: &dyn SupportMap, pose: &Pose, enough: f64) -> f64 {
         let mut gap = 0.0f64;
         for k in 0..3 {
-            gap = gap
-                .max(self.lo[k] - node.maxs[k])
-                .max(node.mins[k] - self.hi[k]);
+            gap = above(gap, self.lo[k] - node.maxs[k]);
+            gap = above(gap, node.mins[k] - self.hi[k]);
         }
         if gap >= enough {
             return gap;
@@ -654,30 +653,36 @@ impl Extents {
         let h = (node.maxs - node.mins) * 0.5;
         let mid: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.lo[i] + node.hi[i]));
         let half: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.hi[i] - node.lo[i]));
-        for k in 3..self.count {
+        for k in 3..self.count.min(7) {
             let u = self.axes[k];
             let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
             let centre = c.dot(u);
-            let (mut o_mid, mut o_reach) = (0.0, 0.0);
-            for i in 0..3 {
-                let e = node.axes[i].dot(u);
-                o_mid += e * mid[i];
-                o_reach += e.abs() * half[i];
-            }
-            let n_lo = (centre - reach).max(o_mid - o_reach);
-            let n_hi = (centre + reach).min(o_mid + o_reach);
-            gap = gap.max(self.lo[k] - n_hi).max(n_lo - self.hi[k]);
+            let e = [
+                node.axes[0].dot(u),
+                node.axes[1].dot(u),
+                node.axes[2].dot(u),
+            ];
+            let o_mid = e[0] * mid[0] + e[1] * mid[1] + e[2] * mid[2];
+            let o_reach = e[0].abs() * half[0] + e[1].abs() * half[1] + e[2].abs() * half[2];
+            let n_lo = above(centre - reach, o_mid - o_reach);
+            let n_hi = below(centre + reach, o_mid + o_reach);
+            gap = above(gap, self.lo[k] - n_hi);
+            gap = above(gap, n_lo - self.hi[k]);
             if gap >= enough {
                 return gap;
             }
         }
         let n = node.axes[0];
         let (lo, hi) = self.project_box(n);
-        gap = gap.max(node.lo[0] - hi).max(lo - node.hi[0]);
+        gap = above(gap, node.lo[0] - hi);
+        gap = above(gap, lo - node.hi[0]);
         if gap >= enough || self.cuboid.is_some() {
             return gap;
         }
-        gap.max(self.gap_along(support, pose, n, node.lo[0], node.hi[0]))
+        above(
+            gap,
+            self.gap_along(support, pose, n, node.lo[0], node.hi[0]),
+        )
     }
 
     /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the box.
@@ -711,7 +716,7 @@ impl Extents {
     ) -> f64 {
         let project = |u: Vector| {
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
-            (pa.min(pb).min(pc), pa.max(pb).max(pc))
+            (below(below(pa, pb), pc), above(above(pa, pb), pc))
         };
         let normal = plane.map(|(n, offset)| {
             let (lo, hi) = self.project(support, pose, n);
@@ -743,9 +748,8 @@ impl Extents {
         for k in 0..self.count {
             let u = self.axes[k];
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
-            gap = gap
-                .max(self.lo[k] - pa.max(pb).max(pc))
-                .max(pa.min(pb).min(pc) - self.hi[k]);
+            gap = above(gap, self.lo[k] - above(above(pa, pb), pc));
+            gap = above(gap, below(below(pa, pb), pc) - self.hi[k]);
         }
         if gap >= enough {
             return gap;
@@ -753,7 +757,7 @@ impl Extents {
         // The normal axis can cost two support queries, so it comes last.
         if let Some((n, offset)) = plane {
             if self.cuboid.is_some() || !self.vertices.is_empty() {
-                gap = gap.max(self.gap_along(support, pose, n, offset, offset));
+                gap = above(gap, self.gap_along(support, pose, n, offset, offset));
             } else {
                 gap = gap.max(support.support_point(pose, -n).dot(n) - offset);
                 if gap >= enough {
@@ -764,6 +768,19 @@ impl Extents {
         }
         gap
     }
+}
+
+/// The larger of `a` and `b`, `a` where either is NaN: a plain select, cheaper than
+/// `f64::max`, and a NaN never raises a lower bound.
+#[inline(always)]
+fn above(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
+/// The smaller of `a` and `b`, `a` where either is NaN (see [`above`]).
+#[inline(always)]
+fn below(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
 }
 
 /// Above [`RELAXED_ABOVE`], [`distance_to_object`] is within this factor of the distance.
@@ -945,12 +962,12 @@ pub(super) fn box_gap(
     };
     let mut gap = 0.0f64;
     for u in ua.iter().chain(&ub) {
-        gap = gap.max(gap_along(*u));
+        gap = above(gap, gap_along(*u));
     }
     for x in &ua {
         for y in &ub {
             if let Some(u) = x.cross(*y).try_normalize() {
-                gap = gap.max(gap_along(u));
+                gap = above(gap, gap_along(u));
             }
         }
     }

@@ -11,8 +11,10 @@
 
 use parry3d_f64::math::Vector;
 
-/// Triangles per leaf at most.
-const LEAF_SIZE: usize = 2;
+/// Triangles per leaf at most. Eight measured fastest of 2, 4, 8, 12 and 16 on the grasp
+/// timing (a leaf's triangles get a cheap separating-axis test each before any GJK, so
+/// larger leaves trade node bounds, the costlier test, for triangle tests).
+const LEAF_SIZE: usize = 8;
 
 /// The deepest a tree can get (median splits halve the triangle count at each level).
 pub(super) const MAX_DEPTH: usize = 64;
