@@ -352,6 +352,50 @@ pub struct GraspSim {
     self_pairs: Vec<(usize, usize)>,
     /// Per link, per joint: whether the joint is on the link's path from the palm.
     paths: Vec<Vec<bool>>,
+    /// Per link, its own revolute joint (the one it hangs from), see [`OwnHinge`].
+    own: Vec<Option<OwnHinge>>,
+}
+
+/// A link's own revolute joint: its axis is fixed in the link frame, so the distance of
+/// every shape vertex from it is a constant that [`CloseState::link_motion`] need not
+/// recompute.
+#[derive(Debug, Clone)]
+struct OwnHinge {
+    /// The joint.
+    joint: usize,
+    /// Per shape vertex in [`CloseState::link_motion`]'s order (a round shape's bounding
+    /// sphere counts as one, its radius added): the distance from the axis (m).
+    dist: Vec<f64>,
+    /// The largest of them.
+    max: f64,
+}
+
+impl OwnHinge {
+    /// The own hinge of `link`, if it hangs from a revolute joint.
+    fn of(hand: &Hand, link: usize, shapes: &[LinkShape]) -> Option<Self> {
+        let (joint, j) = hand
+            .joints()
+            .iter()
+            .enumerate()
+            .find(|(_, j)| j.child == link && j.kind == JointKind::Revolute)?;
+        // The child frame is parent * origin * rotation(q) * post; the rotation keeps its
+        // own axis, so in the child frame the axis is post^-1 of the line through the
+        // joint frame's origin.
+        let back = j.post.inverse();
+        let axis = back.rotation * j.axis.into_inner();
+        let origin = Point3::from(back.translation.vector);
+        let from_axis = |p: &Point3<f64>| axis.cross(&(p - origin)).norm();
+        let mut dist = Vec::new();
+        for shape in shapes {
+            if shape.corners.is_empty() {
+                dist.push(from_axis(&shape.centre) + shape.radius);
+            } else {
+                dist.extend(shape.corners.iter().map(from_axis));
+            }
+        }
+        let max = dist.iter().copied().fold(0.0, f64::max);
+        Some(Self { joint, dist, max })
+    }
 }
 
 impl std::fmt::Debug for GraspSim {
@@ -401,6 +445,9 @@ impl GraspSim {
                 on
             })
             .collect();
+        let own = (0..hand.links().len())
+            .map(|l| OwnHinge::of(&hand, l, shapes.get(l).map_or(&[][..], |s| s.as_slice())))
+            .collect();
         Ok(Self {
             hand,
             config,
@@ -408,6 +455,7 @@ impl GraspSim {
             levers,
             self_pairs,
             paths,
+            own,
         })
     }
 
@@ -934,11 +982,14 @@ impl<'a> CloseState<'a> {
         let Some(levers) = self.sim.levers.get(l) else {
             return (0.0, 0.0);
         };
+        let own = self.sim.own.get(l).and_then(Option::as_ref);
         let pose = poses.get(l).copied().unwrap_or_else(Isometry3::identity);
         let to_link = pose.inverse();
-        // (rate, axis, a point on it) of the moving revolute joints, in the link frame.
+        // (rate, axis, a point on it) of the other moving revolute joints, in the link
+        // frame; the own joint's rate apart (its distances are precomputed).
         let mut hinges = [(0.0, Vector3::zeros(), Point3::origin()); MAX_HINGES];
         let mut count = 0;
+        let mut own_rate = 0.0;
         let mut sliding = 0.0;
         let mut growth = 0.0;
         let mut after = 0.0; // sum over the later joints of |rate| * lever arm
@@ -951,6 +1002,10 @@ impl<'a> CloseState<'a> {
                 continue;
             };
             match joint.kind {
+                JointKind::Revolute if own.is_some_and(|o| o.joint == j) => {
+                    own_rate = rate;
+                    growth += rate * after;
+                }
                 JointKind::Revolute => {
                     let Some(slot) = hinges.get_mut(count) else {
                         // More hinges than kept: the lever-arm bound stands.
@@ -972,19 +1027,27 @@ impl<'a> CloseState<'a> {
             after += rate * arm;
         }
         let hinges = hinges.get(..count).unwrap_or(&[]);
-        let speed_at = |p: &Point3<f64>, pad: f64| {
-            hinges
-                .iter()
-                .map(|(rate, axis, origin)| rate * (axis.cross(&(p - origin)).norm() + pad))
-                .sum::<f64>()
-        };
         let mut now = 0.0f64;
-        for shape in self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice()) {
-            if shape.corners.is_empty() {
-                now = now.max(speed_at(&shape.centre, shape.radius));
-            } else {
-                for c in &shape.corners {
-                    now = now.max(speed_at(c, 0.0));
+        if hinges.is_empty() {
+            now = own.map_or(0.0, |o| own_rate * o.max);
+        } else {
+            let speed_at = |p: &Point3<f64>, pad: f64| {
+                hinges
+                    .iter()
+                    .map(|(rate, axis, origin)| rate * (axis.cross(&(p - origin)).norm() + pad))
+                    .sum::<f64>()
+            };
+            let mut k = 0;
+            let own_dist = |k: usize| own.and_then(|o| o.dist.get(k)).copied().unwrap_or(0.0);
+            for shape in self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice()) {
+                if shape.corners.is_empty() {
+                    now = now.max(speed_at(&shape.centre, shape.radius) + own_rate * own_dist(k));
+                    k += 1;
+                } else {
+                    for c in &shape.corners {
+                        now = now.max(speed_at(c, 0.0) + own_rate * own_dist(k));
+                        k += 1;
+                    }
                 }
             }
         }

@@ -254,7 +254,7 @@ pub(super) struct LinkShape {
     /// Bounding-sphere radius.
     pub radius: f64,
     /// The shape's bounding box in its parry frame: centre and half extents.
-    local_box: (Vector, Vector),
+    pub(super) local_box: (Vector, Vector),
     /// The vertices of a box or convex hull in the link frame (empty for round shapes):
     /// a convex function of the point, such as the distance to an axis, peaks at one.
     pub corners: Vec<Point3<f64>>,
@@ -939,35 +939,46 @@ pub(super) fn box_gap(
     lb: &Isometry3<f64>,
     b: &LinkShape,
 ) -> f64 {
+    // Each box as centre, unit axes (rotation matrix columns) and half extents.
     let frame = |l: &Isometry3<f64>, s: &LinkShape| {
-        let pose = to_pose(&(l * s.local));
+        let iso = l * s.local;
         let (c, h) = s.local_box;
-        let r = pose.rotation;
-        (
-            pose * c,
-            [
-                r * Vector::X * h.x,
-                r * Vector::Y * h.y,
-                r * Vector::Z * h.z,
-            ],
-            [r * Vector::X, r * Vector::Y, r * Vector::Z],
-        )
+        let m = iso.rotation.to_rotation_matrix().into_inner();
+        let axes: [Vector3<f64>; 3] = std::array::from_fn(|i| m.column(i).into_owned());
+        (iso * Point3::new(c.x, c.y, c.z), axes, [h.x, h.y, h.z])
     };
-    let (ca, ha, ua) = frame(la, a);
-    let (cb, hb, ub) = frame(lb, b);
+    let (ca, ua, ha) = frame(la, a);
+    let (cb, ub, hb) = frame(lb, b);
     let between = cb - ca;
-    let gap_along = |u: Vector| {
-        let reach = |h: &[Vector; 3]| h[0].dot(u).abs() + h[1].dot(u).abs() + h[2].dot(u).abs();
-        between.dot(u).abs() - reach(&ha) - reach(&hb)
-    };
+    // The classic 15-axis box test, as gaps: r[i][j] = a_i . b_j, t in a's axes.
+    let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| ua[i].dot(&ub[j])));
+    let t: [f64; 3] = std::array::from_fn(|i| ua[i].dot(&between));
     let mut gap = 0.0f64;
-    for u in ua.iter().chain(&ub) {
-        gap = above(gap, gap_along(*u));
+    for i in 0..3 {
+        let reach_b = hb[0] * r[i][0].abs() + hb[1] * r[i][1].abs() + hb[2] * r[i][2].abs();
+        gap = above(gap, t[i].abs() - ha[i] - reach_b);
     }
-    for x in &ua {
-        for y in &ub {
-            if let Some(u) = x.cross(*y).try_normalize() {
-                gap = above(gap, gap_along(u));
+    for j in 0..3 {
+        let reach_a = ha[0] * r[0][j].abs() + ha[1] * r[1][j].abs() + ha[2] * r[2][j].abs();
+        gap = above(gap, ub[j].dot(&between).abs() - reach_a - hb[j]);
+    }
+    for i in 0..3 {
+        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
+        for j in 0..3 {
+            let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
+            // Along a_i x b_j, whose length is the sine of their angle; nearly parallel
+            // edges are left to the face axes (dividing by a tiny sine would magnify the
+            // round-off into the bound).
+            let sine2 = 1.0 - r[i][j] * r[i][j];
+            if sine2 < 1e-6 {
+                continue;
+            }
+            let centre = (t[i2] * r[i1][j] - t[i1] * r[i2][j]).abs();
+            let reach_a = ha[i1] * r[i2][j].abs() + ha[i2] * r[i1][j].abs();
+            let reach_b = hb[j1] * r[i][j2].abs() + hb[j2] * r[i][j1].abs();
+            let excess = centre - reach_a - reach_b;
+            if excess > 0.0 {
+                gap = above(gap, excess / sine2.sqrt());
             }
         }
     }

@@ -1364,3 +1364,115 @@ proptest! {
 fn uv_sphere(c: [f64; 3], r: f64, naz: u32, nlat: u32) -> TriMesh {
     crate::objects::uv_sphere(Point3::from(c), r, naz, nlat)
 }
+
+#[test]
+fn the_link_pairs_box_gap_is_the_fifteen_axis_test_and_a_lower_bound() {
+    // `box_gap` takes the classic rotation-matrix form of the box-box separating-axis
+    // test. Against the test written out with normalised axes, for Barrett link boxes
+    // (a box and a hull's bounding box) in random poses, it must give the same gap, and
+    // never more than GJK's distance between the shapes.
+    let sim = barrett();
+    let (pa_id, pb_id) = (link(&sim, "f1_proximal"), link(&sim, "f3_distal"));
+    let (sa, sb) = (&sim.shapes[pa_id][0], &sim.shapes[pb_id][0]);
+    let mut stream = crate::stream::Stream::new(9, 1, 0);
+    let mut next = || stream.next_f64();
+    let reference = |la: &Isometry3<f64>, lb: &Isometry3<f64>| {
+        let frame = |l: &Isometry3<f64>, s: &parry::LinkShape| {
+            let iso = l * s.local;
+            let (c, h) = s.local_box;
+            let axes = [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| iso.rotation * e);
+            (iso * Point3::new(c.x, c.y, c.z), axes, [h.x, h.y, h.z])
+        };
+        let (ca, ua, ha) = frame(la, sa);
+        let (cb, ub, hb) = frame(lb, sb);
+        let mut axes: Vec<Vector3<f64>> = ua.iter().chain(&ub).copied().collect();
+        for x in &ua {
+            for y in &ub {
+                let w = x.cross(y);
+                if w.norm_squared() >= 1e-6 {
+                    axes.push(w.normalize());
+                }
+            }
+        }
+        let reach = |u: &Vector3<f64>, a: &[Vector3<f64>; 3], h: &[f64; 3]| {
+            (0..3).map(|k| h[k] * a[k].dot(u).abs()).sum::<f64>()
+        };
+        axes.iter()
+            .map(|u| (cb - ca).dot(u).abs() - reach(u, &ua, &ha) - reach(u, &ub, &hb))
+            .fold(0.0, f64::max)
+    };
+    let (mut apart, mut tight) = (0, 0);
+    for k in 0..2000 {
+        let random_pose = |next: &mut dyn FnMut() -> f64| {
+            let axis = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5);
+            Isometry3::new(
+                Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 0.2,
+                axis.normalize() * (next() * PI),
+            )
+        };
+        let la = random_pose(&mut next);
+        let mut lb = random_pose(&mut next);
+        if k % 4 == 0 {
+            // Some pairs nearly parallel, where the edge axes degenerate.
+            lb.rotation = la.rotation * UnitQuaternion::from_euler_angles(1e-5, 0.0, 2e-5);
+        }
+        let gap = parry::box_gap(&la, sa, &lb, sb);
+        let want = reference(&la, &lb);
+        assert!((gap - want).abs() < 1e-12, "pair {k}: {gap} vs {want}");
+        let d = parry::distance_between(&la, sa, &lb, sb).unwrap();
+        assert!(
+            gap <= d + 1e-12,
+            "pair {k}: gap {gap} above the distance {d}"
+        );
+        if d > 0.0 {
+            apart += 1;
+            tight += usize::from(gap >= 0.5 * d);
+        }
+    }
+    // Far apart, the gap is the bound the closing phase steps by: near the distance.
+    assert!(apart > 1000 && tight * 10 > apart * 9, "{tight} of {apart}");
+}
+
+#[test]
+fn a_links_own_hinge_distances_are_those_of_its_posed_axis() {
+    // link_motion takes the distance of each shape vertex from the link's own joint axis
+    // from a table built once. In posed hands, the axis found from the parent's pose and
+    // the joint origin must give the same distances.
+    let sim = barrett();
+    let mesh = cuboid([-0.02, -0.02, 0.1], [0.02, 0.02, 0.14]);
+    let object = GraspObject::new(&mesh).unwrap();
+    let dofs = [0.3, 0.0, 0.0, 0.0];
+    let joints = sim.hand().joint_values(&dofs).unwrap();
+    let mut closing = CloseState::new(&sim, &object.shape, Isometry3::identity(), &joints, &dofs);
+    let mut checked = 0;
+    for s in [0.0, 0.7, 1.9] {
+        let poses = closing.poses(s);
+        for (l, own) in sim.own.iter().enumerate() {
+            let Some(own) = own else { continue };
+            let j = &sim.hand().joints()[own.joint];
+            let frame = poses[l].inverse() * poses[j.parent] * j.origin;
+            let axis = frame.rotation * j.axis.into_inner();
+            let origin = Point3::from(frame.translation.vector);
+            let mut k = 0;
+            for shape in &sim.shapes[l] {
+                let points: Vec<(Point3<f64>, f64)> = if shape.corners.is_empty() {
+                    vec![(shape.centre, shape.radius)]
+                } else {
+                    shape.corners.iter().map(|c| (*c, 0.0)).collect()
+                };
+                for (p, pad) in points {
+                    let want = axis.cross(&(p - origin)).norm() + pad;
+                    assert!((own.dist[k] - want).abs() < 1e-12, "link {l} vertex {k}");
+                    k += 1;
+                    checked += 1;
+                }
+            }
+            assert_eq!(k, own.dist.len());
+            assert_eq!(own.max, own.dist.iter().copied().fold(0.0, f64::max));
+        }
+    }
+    // Every link but the palm hangs from a revolute joint: 2 knuckles and 3 proximal
+    // boxes (8 corners), 3 distal hulls (16 points), at 3 times.
+    assert_eq!(sim.own.iter().filter(|o| o.is_some()).count(), 8);
+    assert_eq!(checked, 3 * (5 * 8 + 3 * 16));
+}
