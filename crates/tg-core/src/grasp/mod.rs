@@ -868,6 +868,8 @@ struct CloseState<'a> {
     pairs: Vec<Pair>,
     /// Per joint, the last value it was evaluated at and its transform there.
     joint_tf: Vec<Option<(f64, Isometry3<f64>)>>,
+    /// [`Self::poses_of`]'s buffer of link poses relative to the palm.
+    rel: Vec<Isometry3<f64>>,
 }
 
 impl<'a> CloseState<'a> {
@@ -907,6 +909,7 @@ impl<'a> CloseState<'a> {
             frozen: vec![None; joints.len()],
             pairs: Vec::new(),
             joint_tf: vec![None; joints.len()],
+            rel: Vec::new(),
         }
     }
 
@@ -1121,10 +1124,13 @@ impl<'a> CloseState<'a> {
                 .copied()
                 .unwrap_or(false)
         };
-        // Link poses relative to the palm, then in the object frame; a link's parent
-        // comes before it in joint order, so one pass fills both.
+        // Link poses relative to the palm (a reused buffer) and in the object frame; a
+        // link's parent comes before it in joint order, so one pass fills both.
+        let mut rel = std::mem::take(&mut self.rel);
+        rel.clear();
+        rel.resize(hand.links().len(), Isometry3::identity());
         poses.clear();
-        poses.resize(hand.links().len(), Isometry3::identity());
+        poses.resize(hand.links().len(), self.palm);
         for (j, joint) in hand.joints().iter().enumerate() {
             if let Some(p) = pair
                 && !on_path(p.a, j)
@@ -1146,17 +1152,18 @@ impl<'a> CloseState<'a> {
                     t
                 }
             };
-            let parent = poses
+            let parent = rel
                 .get(joint.parent)
                 .copied()
                 .unwrap_or_else(Isometry3::identity);
-            if let Some(child) = poses.get_mut(joint.child) {
+            if let Some(child) = rel.get_mut(joint.child) {
                 *child = parent * tf;
+                if let Some(pose) = poses.get_mut(joint.child) {
+                    *pose = self.palm * *child;
+                }
             }
         }
-        for pose in poses.iter_mut() {
-            *pose = self.palm * *pose;
-        }
+        self.rel = rel;
     }
 
     /// The velocity (per unit time) of the point `p` carried by link `l`.
