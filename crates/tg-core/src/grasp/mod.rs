@@ -61,19 +61,28 @@
 //! Everything is deterministic (single-threaded, no hashing-order dependence, fresh
 //! parry workspaces): the same inputs give bit-identical outcomes.
 //!
-//! Performance (bench `grasp` and example `grasp_timing`, one core): about three quarters
-//! of a Barrett grasp is the closing phase's object distances (about 100 per grasp on a
-//! 10k-triangle sphere: two thirds far from contact, where a finger sweeping past the
-//! object shortens its distance slowly against its speed bound, and the rest near it,
-//! where a flat link face almost tangent to a finely tessellated surface leaves many
-//! near-best triangles per query). The surface tree's slabs, the warm start, the hint axis
-//! updated by each better triangle and the relaxed bounds keep those searches short.
+//! Performance (bench `grasp` and example `grasp_timing`, one core; a Barrett grasp on
+//! the 10k-triangle sphere, measured with throwaway timers): the approach is about a
+//! tenth, the contacts a fifth, and the closing phase the rest, of which the object
+//! distances are most (about 87 per grasp: 55 farther than 2 mm at about 2 us each, where
+//! a finger sweeping past the object shortens its distance slowly against its speed
+//! bound; 23 between 0.2 and 2 mm at about 8 us and 9 nearer at about 13 us, where a flat
+//! link face almost tangent to a finely tessellated surface leaves many near-best
+//! triangles per query) and the link pairs' box gaps (about 137 evaluations, nearly all
+//! far apart). The surface tree's slabs, the warm start, the hint axis updated by each
+//! better triangle and the relaxed bounds keep the searches short.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own
 //! speeds, and a search keyed by time to impact in which every object point moves, seen
 //! from a link turning about one hinge, at the rate times its distance from the axis
 //! (half the proximal evaluations, but each search had to open the fast-moving far nodes).
+//! Also measured and dropped: a search that climbs from the warm triangle's leaf instead
+//! of descending from the root (5% fewer node bounds, no faster), letting GJK give up at
+//! the search's pruning level rather than at the best distance (slower: the search prunes
+//! by the best it has found, so a better triangle found early pays for itself), and the
+//! approach's casts on the surface tree with its slab bounds instead of parry's tree (no
+//! faster).
 
 pub mod friction;
 mod parry;
