@@ -34,10 +34,12 @@
 //!    can: one hinge). Distances come from GJK against the candidate triangles of a
 //!    nearer-first search of the object's surface tree (boxes plus normal slabs, see
 //!    `tree`), started from the pair's last closest triangle; they are exact up to the
-//!    contact threshold, keep 80% of the excess over the target gap up to 2 mm and half
-//!    the distance beyond, which only shortens the steps away from contact. A pair closer than half
-//!    the contact threshold is a contact unless the link is clearly moving away from it
-//!    (GraspIt!'s `contactsPreventMotion`).
+//!    contact threshold, and beyond it the search prunes at 80% of the excess over the
+//!    target gap (up to 2 mm) or half the distance (beyond), returning the smaller of
+//!    the best distance found and the smallest bound it pruned at (at least that level,
+//!    usually near the distance), which only shortens the steps away from contact. A
+//!    pair closer than half the contact threshold is a contact unless the link is
+//!    clearly moving away from it (GraspIt!'s `contactsPreventMotion`).
 //!    Stop rules (sheet 1.5): a contact on a link stops the moving joints from the palm to
 //!    that link. With a breakaway DoF only those joints stop and the DoF's other joints
 //!    keep closing (a Barrett proximal contact lets the distal joint wrap on); without

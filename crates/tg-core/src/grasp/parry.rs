@@ -19,7 +19,7 @@ use parry3d_f64::shape::{
 };
 
 use super::GraspError;
-use super::tree::{Node, SurfaceTree};
+use super::tree::{Node, SurfaceTree, Visit};
 use crate::hand::{Geometry, Shape};
 use crate::mesh;
 
@@ -802,9 +802,11 @@ pub(super) type Closest = (Point3<f64>, Point3<f64>);
 /// distance is `exactness` (exact near contact, relaxed away from it), which is all
 /// conservative advancement needs and lets the search prune most of the mesh.
 ///
-/// The object's surface tree is searched nearer child first; a subtree is pruned when a
-/// separating-axis bound reaches the level [`Exactness::floor`] of the best distance so
-/// far, so a pruned subtree is at least the returned bound. The search starts from the
+/// The object's surface tree is searched nearer child first; a subtree (or triangle) is
+/// pruned when a separating-axis bound reaches the level [`Exactness::floor`] of the best
+/// distance so far. The result is the smaller of the best distance and the smallest
+/// bound anything was pruned at: every triangle is at least one of them, and it is at
+/// least the final level (usually well above it). The search starts from the
 /// distance to `warm` (the pair's last closest triangle, usually still the closest), and
 /// `hint` (object frame) is one more axis for the bounds: the pair's last separating
 /// direction keeps the search to a few triangles when a face lies almost tangent.
@@ -873,13 +875,17 @@ pub(super) fn distance_to_object(
             exactness.floor(best)
         }
     };
-    let best = object.tree.find_best(
+    let found = object.tree.find_best(
         start,
         level,
         |node: &Node, cut| extents.borrow().gap_to_node(node, support, &pose, cut),
         |id, best| {
-            if id >= n || Some(id) == warm {
-                return None;
+            if id >= n {
+                return Visit::AtLeast(f64::INFINITY);
+            }
+            if Some(id) == warm {
+                // Costed before the search: at least the best.
+                return Visit::AtLeast(best);
             }
             let t = mesh.triangle(id);
             let cut = level(best);
@@ -887,16 +893,23 @@ pub(super) fn distance_to_object(
                 .borrow()
                 .gap_to_triangle(&t, object.plane(id), support, &pose, cut);
             if gap >= cut {
-                return None;
+                return Visit::AtLeast(gap);
             }
-            gjk(id, best)
+            // GJK gives up on a triangle it proves at least `best` away.
+            gjk(id, best).map_or(Visit::AtLeast(best), Visit::Cost)
         },
     );
-    let best = best.or(warm_best);
+    let skipped = found.skipped;
+    let best = found.best.or(warm_best);
     // Every pruned subtree had a bound at least the level of the final best (or the cap).
     let witness = best.and(closest.get());
     Ok(match best {
-        Some((id, d)) if d < cap => (exactness.floor(d), witness, Some(id)),
+        // Every triangle is at least the best found or the bound it was skipped at, and
+        // those bounds were at least the pruning level of the best.
+        Some((id, d)) if d < cap => {
+            debug_assert!(skipped >= exactness.floor(d), "{skipped} < level of {d}");
+            (d.min(skipped), witness, Some(id))
+        }
         _ => (cap, None, best.map(|(id, _)| id)),
     })
 }

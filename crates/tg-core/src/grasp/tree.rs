@@ -134,24 +134,32 @@ impl SurfaceTree {
 
     /// Visits the tree nearer child first: `node_bound(node, level)` is a lower bound on
     /// the cost of anything in a node (it may stop early once it reaches `level`), `leaf`
-    /// the cost of one triangle given the best so far (`None` if it is no better), and
-    /// `level(best)` the pruning level: subtrees whose bound is not below it are skipped.
-    /// `level` must be non-decreasing and at most its argument. Returns the best triangle
-    /// and cost, if any beat `start`.
+    /// what one triangle costs given the best so far, and `level(best)` the pruning level:
+    /// subtrees whose bound is not below it are skipped. `level` must be non-decreasing
+    /// and at most its argument. Returns the best triangle and cost, if any beat `start`,
+    /// and the smallest bound of everything skipped: the minimum cost over every triangle
+    /// is at least the smaller of the two (and of `start`), which with a relaxed level is
+    /// usually much more than the level.
     pub fn find_best(
         &self,
         start: f64,
         level: impl Fn(f64) -> f64,
         node_bound: impl Fn(&Node, f64) -> f64,
-        mut leaf: impl FnMut(u32, f64) -> Option<f64>,
-    ) -> Option<(u32, f64)> {
-        let mut best: Option<(u32, f64)> = None;
+        mut leaf: impl FnMut(u32, f64) -> Visit,
+    ) -> Found {
+        let mut found = Found {
+            best: None,
+            skipped: f64::INFINITY,
+        };
         let mut best_cost = start;
-        let root = self.nodes.first()?;
+        let Some(root) = self.nodes.first() else {
+            return found;
+        };
         let mut cut = level(best_cost);
         let root_bound = node_bound(root, cut);
         if root_bound >= cut {
-            return None;
+            found.skipped = root_bound;
+            return found;
         }
         // A depth-first stack of (node, bound), nearer child on top.
         let mut stack = [(0usize, 0.0f64); MAX_DEPTH + 1];
@@ -161,6 +169,7 @@ impl SurfaceTree {
             top -= 1;
             let (id, bound) = stack[top];
             if bound >= cut {
+                found.skipped = found.skipped.min(bound);
                 continue;
             }
             let Some(node) = self.nodes.get(id) else {
@@ -172,12 +181,15 @@ impl SurfaceTree {
                         let Some(&t) = self.order.get(k) else {
                             continue;
                         };
-                        if let Some(c) = leaf(t, best_cost)
-                            && c < best_cost
-                        {
-                            best_cost = c;
-                            cut = level(c);
-                            best = Some((t, c));
+                        match leaf(t, best_cost) {
+                            Visit::Cost(c) if c < best_cost => {
+                                best_cost = c;
+                                cut = level(c);
+                                found.best = Some((t, c));
+                            }
+                            // At least the best so far: the best covers it.
+                            Visit::Cost(_) => {}
+                            Visit::AtLeast(b) => found.skipped = found.skipped.min(b),
                         }
                     }
                 }
@@ -191,9 +203,12 @@ impl SurfaceTree {
                         std::mem::swap(&mut ba, &mut bb);
                         std::mem::swap(&mut a, &mut b);
                     }
-                    // Farther child below, nearer on top.
+                    // Farther child below, nearer on top. The stack holds at most one
+                    // entry per level plus one, so it never overflows.
                     for (n, nb) in [(a, ba), (b, bb)] {
-                        if nb < cut && top < stack.len() {
+                        if nb >= cut {
+                            found.skipped = found.skipped.min(nb);
+                        } else if top < stack.len() {
                             stack[top] = (n, nb);
                             top += 1;
                         }
@@ -201,7 +216,7 @@ impl SurfaceTree {
                 }
             }
         }
-        best
+        found
     }
 
     /// Every triangle in a leaf whose node bounds pass `keep` all the way down, in leaf order.
@@ -239,6 +254,25 @@ impl SurfaceTree {
             }
         }
     }
+}
+
+/// What a search's leaf test found for one triangle.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Visit {
+    /// Its exact cost.
+    Cost(f64),
+    /// A lower bound on its cost (it was not worth computing exactly).
+    AtLeast(f64),
+}
+
+/// The result of [`SurfaceTree::find_best`].
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Found {
+    /// The best triangle and its cost, if any beat the start.
+    pub best: Option<(u32, f64)>,
+    /// The smallest lower bound of the subtrees and triangles not costed exactly
+    /// (infinite if none).
+    pub skipped: f64,
 }
 
 /// The bounds of the triangles `ids` (leaf data left empty).
@@ -401,9 +435,30 @@ mod tests {
                 f64::INFINITY,
                 |best| best,
                 |node, _| node_bound(node, p),
-                |t, best| Some(corner_distance(&tris[t as usize], p)).filter(|&d| d < best),
+                |t, _| Visit::Cost(corner_distance(&tris[t as usize], p)),
             );
-            assert_eq!(found.map(|(_, d)| d), Some(brute));
+            assert_eq!(found.best.map(|(_, d)| d), Some(brute));
+            assert!(found.skipped >= brute);
+            // Relaxed (prune at half the best): the best may be off, but the smaller of it
+            // and the skipped bounds is a lower bound on the minimum, and at least half
+            // the best found.
+            let relaxed = tree.find_best(
+                f64::INFINITY,
+                |best| 0.5 * best,
+                |node, _| node_bound(node, p),
+                |t, best| {
+                    let d = corner_distance(&tris[t as usize], p);
+                    // Far triangles get only a bound, as the grasp's searches do.
+                    if d > 2.0 * best {
+                        Visit::AtLeast(0.9 * d)
+                    } else {
+                        Visit::Cost(d)
+                    }
+                },
+            );
+            let (_, best) = relaxed.best.unwrap();
+            let bound = best.min(relaxed.skipped);
+            assert!(bound <= brute && bound >= 0.5 * best && best >= brute);
             // The range query finds every triangle within 5 mm, and no other leaf fails the bound.
             let mut near = Vec::new();
             tree.for_each_near(|node| node_bound(node, p) < 0.005, |t| near.push(t));
