@@ -374,8 +374,8 @@ pub struct GraspSim {
 struct OwnHinge {
     /// The joint.
     joint: usize,
-    /// Per shape vertex in [`CloseState::link_motion`]'s order (a round shape's bounding
-    /// sphere counts as one, its radius added): the distance from the axis (m).
+    /// Per bounding point of the link's shapes ([`LinkShape::bounding_points`], in order,
+    /// its pad added): the distance from the axis (m).
     dist: Vec<f64>,
     /// The largest of them.
     max: f64,
@@ -395,15 +395,11 @@ impl OwnHinge {
         let back = j.post.inverse();
         let axis = back.rotation * j.axis.into_inner();
         let origin = Point3::from(back.translation.vector);
-        let from_axis = |p: &Point3<f64>| axis.cross(&(p - origin)).norm();
-        let mut dist = Vec::new();
-        for shape in shapes {
-            if shape.corners.is_empty() {
-                dist.push(from_axis(&shape.centre) + shape.radius);
-            } else {
-                dist.extend(shape.corners.iter().map(from_axis));
-            }
-        }
+        let dist: Vec<f64> = shapes
+            .iter()
+            .flat_map(LinkShape::bounding_points)
+            .map(|(p, pad)| axis.cross(&(p - origin)).norm() + pad)
+            .collect();
         let max = dist.iter().copied().fold(0.0, f64::max);
         Some(Self { joint, dist, max })
     }
@@ -1051,18 +1047,14 @@ impl<'a> CloseState<'a> {
                     .map(|(rate, axis, origin)| rate * (axis.cross(&(p - origin)).norm() + pad))
                     .sum::<f64>()
             };
-            let mut k = 0;
             let own_dist = |k: usize| own.and_then(|o| o.dist.get(k)).copied().unwrap_or(0.0);
-            for shape in self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice()) {
-                if shape.corners.is_empty() {
-                    now = now.max(speed_at(&shape.centre, shape.radius) + own_rate * own_dist(k));
-                    k += 1;
-                } else {
-                    for c in &shape.corners {
-                        now = now.max(speed_at(c, 0.0) + own_rate * own_dist(k));
-                        k += 1;
-                    }
-                }
+            let shapes = self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice());
+            for (k, (p, pad)) in shapes
+                .iter()
+                .flat_map(LinkShape::bounding_points)
+                .enumerate()
+            {
+                now = now.max(speed_at(&p, pad) + own_rate * own_dist(k));
             }
         }
         // Round-off in the distances must not make the bound fall short.

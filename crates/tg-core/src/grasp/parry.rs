@@ -318,6 +318,17 @@ impl LinkShape {
         })
     }
 
+    /// The points whose distance from an axis, plus their pad, bounds that of every
+    /// point of the shape (a convex function peaks at a vertex): the corners with pad 0,
+    /// or for round shapes the bounding-sphere centre with its radius.
+    pub(super) fn bounding_points(&self) -> impl Iterator<Item = (Point3<f64>, f64)> + '_ {
+        let round = self
+            .corners
+            .is_empty()
+            .then_some((self.centre, self.radius));
+        self.corners.iter().map(|c| (*c, 0.0)).chain(round)
+    }
+
     fn dyn_shape(&self) -> &dyn ParryShape {
         &*self.shape
     }
