@@ -18,6 +18,8 @@ mod simplex;
 pub mod stream;
 pub mod summary;
 pub mod task;
+#[cfg(test)]
+mod testing;
 pub mod wrench;
 
 pub use mesh::{Mesh, MeshError, TriMesh};

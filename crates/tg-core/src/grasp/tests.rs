@@ -1381,25 +1381,12 @@ fn the_link_pairs_box_gap_is_the_fifteen_axis_test_and_a_lower_bound() {
             let iso = l * s.local;
             let (c, h) = s.local_box;
             let axes = [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| iso.rotation * e);
-            (iso * Point3::new(c.x, c.y, c.z), axes, [h.x, h.y, h.z])
+            let centre = iso * Point3::new(c.x, c.y, c.z);
+            (centre.coords, axes, [h.x, h.y, h.z])
         };
-        let (ca, ua, ha) = frame(la, sa);
-        let (cb, ub, hb) = frame(lb, sb);
-        let mut axes: Vec<Vector3<f64>> = ua.iter().chain(&ub).copied().collect();
-        for x in &ua {
-            for y in &ub {
-                let w = x.cross(y);
-                if w.norm_squared() >= 1e-6 {
-                    axes.push(w.normalize());
-                }
-            }
-        }
-        let reach = |u: &Vector3<f64>, a: &[Vector3<f64>; 3], h: &[f64; 3]| {
-            (0..3).map(|k| h[k] * a[k].dot(u).abs()).sum::<f64>()
-        };
-        axes.iter()
-            .map(|u| (cb - ca).dot(u).abs() - reach(u, &ua, &ha) - reach(u, &ub, &hb))
-            .fold(0.0, f64::max)
+        // box_gap leaves edge pairs with a sine under 1e-3 to the face axes, and is 0
+        // where no axis separates.
+        crate::testing::box_axis_gap(&frame(la, sa), &frame(lb, sb), 1e-3).max(0.0)
     };
     let (mut apart, mut tight) = (0, 0);
     for k in 0..2000 {
@@ -1455,6 +1442,7 @@ fn a_links_own_hinge_distances_are_those_of_its_posed_axis() {
             let origin = Point3::from(frame.translation.vector);
             let mut k = 0;
             for shape in &sim.shapes[l] {
+                // The bounding points written out: corners, or a round shape's sphere.
                 let points: Vec<(Point3<f64>, f64)> = if shape.corners.is_empty() {
                     vec![(shape.centre, shape.radius)]
                 } else {

@@ -1258,25 +1258,10 @@ mod tests {
             };
             let f = p * s.pose;
             let axes = [Vector3::x(), Vector3::y(), Vector3::z()].map(|v| f.rotation * v);
-            (f.translation.vector, axes, half_extents)
+            let h = half_extents;
+            (f.translation.vector, axes, [h.x, h.y, h.z])
         };
-        let (ca, ua, ha) = frame(a, pa);
-        let (cb, ub, hb) = frame(b, pb);
-        let mut axes: Vec<Vector3<f64>> = ua.iter().chain(&ub).copied().collect();
-        for x in &ua {
-            for y in &ub {
-                let c = x.cross(y);
-                if c.norm() > 1e-9 {
-                    axes.push(c.normalize());
-                }
-            }
-        }
-        let radius = |u: &[Vector3<f64>; 3], h: &Vector3<f64>, ax: &Vector3<f64>| -> f64 {
-            (0..3).map(|i| h[i] * u[i].dot(ax).abs()).sum()
-        };
-        axes.iter()
-            .map(|ax| (cb - ca).dot(ax).abs() - radius(&ua, &ha, ax) - radius(&ub, &hb, ax))
-            .fold(f64::NEG_INFINITY, f64::max)
+        crate::testing::box_axis_gap(&frame(a, pa), &frame(b, pb), 1e-9)
     }
 
     #[test]
