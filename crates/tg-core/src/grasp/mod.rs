@@ -33,7 +33,9 @@
 //!    `cast_shapes_nonlinear` cannot express it (a test checks the two agree where parry's
 //!    can: one hinge). Distances come from GJK against the candidate triangles of a
 //!    nearer-first search of the object's surface tree (boxes plus normal slabs, see
-//!    `tree`), started from the pair's last closest triangle; they are exact up to the
+//!    `tree`), started from the pair's last closest triangle (for boxes and hulls a GJK
+//!    on their vertices in the object frame, `gjk`, about a third cheaper than parry's
+//!    through a pose and a virtual support map; parry's for round shapes); they are exact up to the
 //!    contact threshold, and beyond it the search prunes at 80% of the excess over the
 //!    target gap (up to 2 mm) or half the distance (beyond), returning the smaller of
 //!    the best distance found and the smallest bound it pruned at (at least that level,
@@ -87,6 +89,7 @@
 //! faster).
 
 pub mod friction;
+mod gjk;
 mod parry;
 #[cfg(test)]
 mod tests;

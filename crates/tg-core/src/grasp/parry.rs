@@ -18,8 +18,8 @@ use parry3d_f64::shape::{
     SupportMap, TriMesh, TriMeshFlags, Triangle,
 };
 
-use super::GraspError;
 use super::tree::{Node, SurfaceTree, Visit};
+use super::{GraspError, gjk};
 use crate::hand::{Geometry, Shape};
 use crate::mesh;
 
@@ -844,8 +844,40 @@ pub(super) fn distance_to_object(
     // GJK starts from the latest separating direction (object to link) when there is
     // one: the support point of the difference there is already the likely closest pair.
     let direction = std::cell::Cell::new(hint.map(to_vec));
+    // A box or hull's vertices in the object frame, for the vertex GJK (parry's beyond).
+    let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
+    let vertices = (!s.corners.is_empty() && s.corners.len() <= buf.len()).then(|| {
+        let at = to_pose(link);
+        for (slot, c) in buf.iter_mut().zip(&s.corners) {
+            *slot = at * to_vec(&c.coords);
+        }
+        &buf[..s.corners.len()]
+    });
+    let found_at = |p_obj: Vector, p_link: Vector, best: f64| {
+        let d = (p_link - p_obj).length();
+        (d < best).then(|| {
+            closest.set(Some((to_point(p_obj), to_point(p_link))));
+            // The new best's direction becomes the search's extra axis: the
+            // near-best neighbours of a smooth patch lie just beyond it along it.
+            if let Some(u) = (p_link - p_obj).try_normalize() {
+                direction.set(Some(u));
+                extents.borrow_mut().set_hint(support, &pose, u);
+            }
+            d
+        })
+    };
     let gjk = |id: u32, best: f64| {
         let t = mesh.triangle(id);
+        if let Some(v) = vertices {
+            return match gjk::closest(v, &[t.a, t.b, t.c], direction.get(), best) {
+                gjk::Gjk::Closest(p_link, p_obj) => found_at(p_obj, p_link, best),
+                gjk::Gjk::Beyond(_) => None,
+                gjk::Gjk::Overlap => {
+                    closest.set(None);
+                    Some(0.0)
+                }
+            };
+        }
         match query::details::closest_points_support_map_support_map_with_params(
             &pose,
             &t,
@@ -854,19 +886,7 @@ pub(super) fn distance_to_object(
             &mut VoronoiSimplex::new(),
             direction.get(),
         ) {
-            GJKResult::ClosestPoints(p_obj, p_link, _) => {
-                let d = (p_link - p_obj).length();
-                (d < best).then(|| {
-                    closest.set(Some((to_point(p_obj), to_point(p_link))));
-                    // The new best's direction becomes the search's extra axis: the
-                    // near-best neighbours of a smooth patch lie just beyond it along it.
-                    if let Some(u) = (p_link - p_obj).try_normalize() {
-                        direction.set(Some(u));
-                        extents.borrow_mut().set_hint(support, &pose, u);
-                    }
-                    d
-                })
-            }
+            GJKResult::ClosestPoints(p_obj, p_link, _) => found_at(p_obj, p_link, best),
             GJKResult::Intersection => {
                 closest.set(None);
                 Some(0.0)
