@@ -255,6 +255,57 @@ pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist:
     Gjk::Closest(pa, pb)
 }
 
+/// Conservative advancement stops once the distance is within this (m) of the target.
+const CAST_TOLERANCE: f64 = 1e-9;
+
+/// The travel `t` in `[0, max_travel]` along the unit `u` after which the hull of `a`,
+/// moved by `t u`, first comes within `gap` of the hull of `b` (0 if it already is),
+/// `None` if it does not. Conservative advancement along the closest direction `n`:
+/// the gap along a fixed `n` is a lower bound on the distance and shrinks at exactly
+/// `-u . n` per unit travel under a translation, so each step lands at or before the
+/// target and the travel never passes it (however thin `b` is). Converges in a few steps
+/// unless the motion grazes `b`; after [`MAX_ITERATIONS`] the travel reached so far is
+/// returned, still no later than the target.
+pub(super) fn cast(
+    a: &[Vector],
+    u: Vector,
+    b: &[Vector],
+    gap: f64,
+    max_travel: f64,
+) -> Option<f64> {
+    // Moving `b` back is the same relative motion and moves fewer vertices.
+    let mut moved = [Vector::ZERO; 3];
+    let count = b.len().min(moved.len());
+    let mut t = 0.0;
+    let mut dir = None;
+    for _ in 0..MAX_ITERATIONS {
+        for (slot, p) in moved.iter_mut().zip(b) {
+            *slot = *p - u * t;
+        }
+        let Gjk::Closest(pa, pb) = closest(a, &moved[..count], dir, f64::INFINITY) else {
+            // Touching (or, at the start, overlapping): within any gap.
+            return Some(t);
+        };
+        let w = pa - pb;
+        let d = w.length();
+        if d <= gap + CAST_TOLERANCE {
+            return Some(t);
+        }
+        let n = w / d;
+        let rate = -u.dot(n);
+        if rate <= 0.0 {
+            // The gap along `n` never shrinks, so the distance stays above `gap`.
+            return None;
+        }
+        t += (d - gap) / rate;
+        if t > max_travel {
+            return None;
+        }
+        dir = Some(n);
+    }
+    Some(t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -497,6 +548,76 @@ mod tests {
                 other => prop_assert!(false, "{other:?}, exact {exact}"),
             }
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(1000))]
+
+        /// The cast's travel is parry's time of impact (to 1e-8 m of travel where the
+        /// motion is not grazing), and `None` exactly where parry finds no impact.
+        #[test]
+        fn casts_match_parrys_time_of_impact(
+            (a, t) in box_and_triangle(),
+            dir in prop::array::uniform3(-1.0f64..1.0),
+            gap in 0.0f64..2e-4,
+        ) {
+            let Some(u) = v3(dir).try_normalize() else { return Ok(()) };
+            let hull = ConvexPolyhedron::from_convex_hull(&a).expect("hull");
+            let tri = Triangle::new(t[0], t[1], t[2]);
+            let options = parry3d_f64::query::ShapeCastOptions {
+                max_time_of_impact: 0.2,
+                target_distance: gap,
+                stop_at_penetration: true,
+                compute_impact_geometry_on_penetration: false,
+            };
+            let reference = query::cast_shapes(&Pose::IDENTITY, u, &hull, &Pose::IDENTITY, Vector::ZERO, &tri, options)
+                .expect("cast")
+                .map(|h| h.time_of_impact);
+            let mine = cast(&a, u, &t, gap, 0.2);
+            match (mine, reference) {
+                (Some(0.0), Some(y)) => {
+                    // Already within the gap at the start: both say so.
+                    prop_assert!(parry_distance(&a, &t) <= gap + 1e-9 && y == 0.0, "travel 0 vs parry {y}");
+                }
+                (Some(x), Some(y)) => {
+                    // Never past the target, and there when the approach is not grazing.
+                    let moved: Vec<Vector> = a.iter().map(|&p| p + u * x).collect();
+                    let at = parry_distance(&moved, &t);
+                    prop_assert!(at >= gap - 1e-9, "travel {x} leaves {at} < gap {gap}");
+                    prop_assert!((x - y).abs() < 1e-8 || at - gap < 1e-8, "travel {x} vs parry {y}");
+                }
+                (None, None) => {}
+                (x, y) => {
+                    // Disagreement only for a contact grazed at the very end of the range.
+                    let far = a.iter().map(|&p| p + u * 0.2).collect::<Vec<_>>();
+                    prop_assert!(parry_distance(&far, &t) < gap + 1e-6 || y.is_some_and(|y| y > 0.2 - 1e-6),
+                        "mine {x:?} vs parry {y:?}");
+                }
+            }
+        }
+    }
+
+    /// A box falling onto a 1 mm thin blade (a triangle seen edge on and one lying flat)
+    /// stops at the gap: the cast cannot step through thin parts.
+    #[test]
+    fn a_cast_stops_at_a_thin_blade() {
+        let a = corners([0.01, 0.01, 0.01], [0.0, 0.0, 0.0], [0.0, 0.0, 0.05]);
+        let down = Vector::new(0.0, 0.0, -1.0);
+        let flat = [
+            Vector::new(-0.02, -0.02, 0.0),
+            Vector::new(0.02, -0.02, 0.0),
+            Vector::new(0.0, 0.03, 0.0),
+        ];
+        let travel = cast(&a, down, &flat, 5e-5, 1.0).expect("hits");
+        assert!((travel - (0.04 - 5e-5)).abs() < 1e-12, "{travel}");
+        let edge_on = [
+            Vector::new(0.0, -0.05, 0.0),
+            Vector::new(0.0, 0.05, 0.0),
+            Vector::new(0.0005, 0.0, -0.001),
+        ];
+        let travel = cast(&a, down, &edge_on, 5e-5, 1.0).expect("hits");
+        assert!((travel - (0.04 - 5e-5)).abs() < 1e-9, "{travel}");
+        assert_eq!(cast(&a, -down, &flat, 5e-5, 1.0), None);
     }
 
     /// Overlapping shapes report `Overlap`.

@@ -426,6 +426,8 @@ pub(super) fn cast_linear(
     let extents = s.extents(&pose, support, None);
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
+    let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
+    let vertices = object_frame_corners(link, s, &mut buf);
     let best = mesh.bvh().find_best(
         max_travel,
         |node: &BvhNode, _| extents.entry_time_box(node.mins(), node.maxs(), vel, gap),
@@ -436,6 +438,9 @@ pub(super) fn cast_linear(
             let t = mesh.triangle(id);
             if extents.entry_time_triangle(&t, object.plane(id), support, &pose, vel, gap) >= best {
                 return None;
+            }
+            if let Some(v) = vertices {
+                return gjk::cast(v, vel, &[t.a, t.b, t.c], gap, best);
             }
             let options = ShapeCastOptions {
                 max_time_of_impact: best,
@@ -453,6 +458,25 @@ pub(super) fn cast_linear(
         },
     );
     Ok(best.map(|(_, t)| t).filter(|t| *t <= max_travel))
+}
+
+/// A box or hull's vertices in the object frame (link frame `link`), written into `buf`,
+/// for the vertex GJK; `None` for round shapes and hulls too large for `buf` (parry's
+/// queries take those).
+fn object_frame_corners<'a>(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    buf: &'a mut [Vector; gjk::MAX_VERTICES],
+) -> Option<&'a [Vector]> {
+    let count = s.corners.len();
+    if count == 0 || count > buf.len() {
+        return None;
+    }
+    let at = to_pose(link);
+    for (slot, c) in buf.iter_mut().zip(&s.corners) {
+        *slot = at * to_vec(&c.coords);
+    }
+    buf.get(..count)
 }
 
 /// The time window `(enter, leave)` in which an interval `[lo, hi]` moving at `v` per
@@ -844,15 +868,8 @@ pub(super) fn distance_to_object(
     // GJK starts from the latest separating direction (object to link) when there is
     // one: the support point of the difference there is already the likely closest pair.
     let direction = std::cell::Cell::new(hint.map(to_vec));
-    // A box or hull's vertices in the object frame, for the vertex GJK (parry's beyond).
     let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
-    let vertices = (!s.corners.is_empty() && s.corners.len() <= buf.len()).then(|| {
-        let at = to_pose(link);
-        for (slot, c) in buf.iter_mut().zip(&s.corners) {
-            *slot = at * to_vec(&c.coords);
-        }
-        &buf[..s.corners.len()]
-    });
+    let vertices = object_frame_corners(link, s, &mut buf);
     let found_at = |p_obj: Vector, p_link: Vector, best: f64| {
         let d = (p_link - p_obj).length();
         (d < best).then(|| {
