@@ -50,7 +50,9 @@
 //!    fingers the same way.
 //! 4. **Contacts.** parry contact manifolds of every link shape against each nearby
 //!    triangle with the contact threshold as prediction: a face lying on the object gives
-//!    the clipped patch corners, not one point. (The nearby triangles are found with the
+//!    the clipped patch corners, not one point (a hull's manifold is parry's feature
+//!    clipping along the vertex GJK's separating direction, the same points up to
+//!    round-off). (The nearby triangles are found with the
 //!    link's last separating direction from the closing phase as one more separating
 //!    axis, which only rules out triangles farther than the threshold.) Points closer than the threshold are
 //!    contacts; on a curved surface that includes the band around the tangent point where

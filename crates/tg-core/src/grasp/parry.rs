@@ -11,11 +11,12 @@ use parry3d_f64::partitioning::BvhNode;
 use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
 use parry3d_f64::query::{
     self, ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, QueryDispatcher,
-    ShapeCastOptions,
+    ShapeCastOptions, TrackedContact,
 };
 use parry3d_f64::shape::{
-    Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as ParryShape, SharedShape,
-    SupportMap, TriMesh, TriMeshFlags, Triangle,
+    Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, PackedFeatureId, PolygonalFeature,
+    PolygonalFeatureMap, Shape as ParryShape, SharedShape, SupportMap, TriMesh, TriMeshFlags,
+    Triangle,
 };
 
 use super::tree::{Node, SurfaceTree, Visit};
@@ -458,6 +459,48 @@ pub(super) fn cast_linear(
         },
     );
     Ok(best.map(|(_, t)| t).filter(|t| *t <= max_travel))
+}
+
+/// The contact manifold of a convex-hull shape (at `pose`, object frame; `vertices` its
+/// vertices there) with a triangle, as parry's polygonal-feature manifold builds it
+/// (`contact_manifold_pfm_pfm`: the two support features along the separating direction,
+/// clipped, plus the closest pair itself) but with the separating direction from the
+/// vertex GJK. Returns false, leaving `manifold` untouched, where the shapes touch or
+/// overlap: parry's routine (with its penetration depth) takes those.
+pub(super) fn hull_triangle_manifold(
+    pose: &Pose,
+    hull: &ConvexPolyhedron,
+    vertices: &[Vector],
+    t: &Triangle,
+    prediction: f64,
+    manifold: &mut ContactManifold<(), ()>,
+) -> bool {
+    let (pa, pb) = match gjk::closest(vertices, &[t.a, t.b, t.c], None, prediction) {
+        gjk::Gjk::Beyond(_) => return true,
+        gjk::Gjk::Overlap => return false,
+        gjk::Gjk::Closest(pa, pb) => (pa, pb),
+    };
+    // Shape 1 is the hull in its own frame, shape 2 the triangle in the object frame.
+    let pos12 = pose.inverse();
+    let (p1, p2_1) = (pos12 * pa, pos12 * pb);
+    let Some(n1) = (p2_1 - p1).try_normalize() else {
+        return false;
+    };
+    let n2 = pose.rotation * -n1;
+    let (mut f1, mut f2) = (PolygonalFeature::default(), PolygonalFeature::default());
+    hull.local_support_feature_toward(n1, p1, &mut f1);
+    t.local_support_feature_toward(n2, pb, &mut f2);
+    PolygonalFeature::contacts(&pos12, pose, n1, n2, &f1, &f2, manifold, false);
+    manifold.points.push(TrackedContact::new(
+        p1,
+        pb,
+        PackedFeatureId::UNKNOWN,
+        PackedFeatureId::UNKNOWN,
+        (p2_1 - p1).dot(n1),
+    ));
+    manifold.local_n1 = n1;
+    manifold.local_n2 = n2;
+    true
 }
 
 /// A box or hull's vertices in the object frame (link frame `link`), written into `buf`,
@@ -1163,6 +1206,11 @@ pub(super) fn manifold_contacts(
     let extents = s.extents(&pose, support, hint.map(to_vec));
     let mesh = &object.mesh;
     let pos12 = pose.inverse();
+    // Hulls go through parry's polygonal-feature manifold with the vertex GJK's
+    // direction (boxes have parry's own box-triangle routine, which needs no GJK).
+    let hull = s.shape.as_convex_polyhedron();
+    let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
+    let vertices = object_frame_corners(link, s, &mut buf);
     let mut near: Vec<u32> = Vec::new();
     object.tree.for_each_near(
         |node| extents.gap_to_node(node, support, &pose, prediction) < prediction,
@@ -1180,17 +1228,25 @@ pub(super) fn manifold_contacts(
         }
         // A fresh manifold each time: reusing one would make results history-dependent.
         let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
-        DefaultQueryDispatcher
-            .contact_manifold_convex_convex(
-                &pos12,
-                shape,
-                &t,
-                None,
-                None,
-                prediction,
-                &mut manifold,
-            )
-            .map_err(|_| unsupported("contact manifolds"))?;
+        let done = match (vertices, hull) {
+            (Some(v), Some(h)) => {
+                hull_triangle_manifold(&pose, h, v, &t, prediction, &mut manifold)
+            }
+            _ => false,
+        };
+        if !done {
+            DefaultQueryDispatcher
+                .contact_manifold_convex_convex(
+                    &pos12,
+                    shape,
+                    &t,
+                    None,
+                    None,
+                    prediction,
+                    &mut manifold,
+                )
+                .map_err(|_| unsupported("contact manifolds"))?;
+        }
         let normal = shape_pose.rotation * to_vector(manifold.local_n1);
         let Some(normal) = normal.try_normalize(1e-12) else {
             continue;

@@ -1311,7 +1311,24 @@ fn contact_manifolds_match_parry_for_triangles_around_the_threshold() {
                 .iter()
                 .map(|c| (c.separation, c.object_point))
                 .collect();
-            assert_eq!(got, theirs, "{name}: gap {gap}");
+            // The same points up to round-off (hulls take the vertex GJK's direction),
+            // each repeated possibly a different number of times by a degenerate feature
+            // pair (the caller's duplicate merging removes repeats).
+            let near = |(d, p): &(f64, Point3<f64>), (e, q): &(f64, Point3<f64>)| {
+                (d - e).abs() < 1e-12 && (p - q).norm() < 1e-12
+            };
+            for g in &got {
+                assert!(
+                    theirs.iter().any(|t| near(g, t)),
+                    "{name}: gap {gap}: {got:?} vs {theirs:?}"
+                );
+            }
+            for t in &theirs {
+                assert!(
+                    got.iter().any(|g| near(g, t)),
+                    "{name}: gap {gap}: {got:?} vs {theirs:?}"
+                );
+            }
             if theirs.is_empty() {
                 beyond += 1;
             } else {
@@ -1463,4 +1480,72 @@ fn a_links_own_hinge_distances_are_those_of_its_posed_axis() {
     // boxes (8 corners), 3 distal hulls (16 points), at 3 times.
     assert_eq!(sim.own.iter().filter(|o| o.is_some()).count(), 8);
     assert_eq!(checked, 3 * (5 * 8 + 3 * 16));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    /// The hull contact manifold built on the vertex GJK is parry's (points, separations
+    /// and normal within 1e-9) for the Barrett distal hull near a triangle, from
+    /// touching to beyond the prediction; where it declines, the shapes touch.
+    #[test]
+    fn the_hull_manifold_is_parrys(
+        angles in prop::array::uniform3(-3.2f64..3.2),
+        normal in prop::array::uniform2(-3.2f64..3.2),
+        gap in -1e-5f64..3e-4,
+        corners in prop::array::uniform3(prop::array::uniform2(-6e-3f64..6e-3)),
+        tilt in prop::array::uniform3(-2e-4f64..2e-4),
+    ) {
+        use parry3d_f64::math::{Pose as PPose, Rotation, Vector as PVec};
+        use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
+        use parry3d_f64::shape::{ConvexPolyhedron, Triangle};
+        let hand = Hand::builtin("barrett").unwrap();
+        let distal = hand.link_index("f1_distal").unwrap();
+        let crate::hand::Geometry::ConvexHull { points } = &hand.links()[distal].shapes[0].geometry else {
+            panic!("the distal link is a hull");
+        };
+        let local: Vec<PVec> = points.iter().map(|p| parry::to_vec(&p.coords)).collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&local).unwrap();
+        let pose = PPose::from_parts(
+            PVec::new(0.01, -0.02, 0.03),
+            Rotation::from_rotation_x(angles[0]) * Rotation::from_rotation_y(angles[1]) * Rotation::from_rotation_z(angles[2]),
+        );
+        let world: Vec<PVec> = local.iter().map(|&v| pose * v).collect();
+        // A triangle `gap` below the hull's lowest vertex along a random direction.
+        let n = PVec::new(normal[0].cos() * normal[1].cos(), normal[0].sin() * normal[1].cos(), normal[1].sin());
+        let low = world.iter().copied().fold(world[0], |a, b| if b.dot(n) < a.dot(n) { b } else { a });
+        let (e1, e2) = n.any_orthonormal_pair();
+        let at = |k: usize| low - n * (gap + tilt[k]) + e1 * corners[k][0] + e2 * corners[k][1];
+        let tri = Triangle::new(at(0), at(1), at(2));
+        prop_assume!(tri.normal().is_some());
+        let mut mine: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
+        let done = parry::hull_triangle_manifold(&pose, &hull, &world, &tri, TAU, &mut mine);
+        let mut theirs: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
+        DefaultQueryDispatcher
+            .contact_manifold_convex_convex(&pose.inverse(), &hull, &tri, None, None, TAU, &mut theirs)
+            .unwrap();
+        if !done {
+            let d = parry3d_f64::query::distance(&pose, &hull, &PPose::IDENTITY, &tri).unwrap().distance;
+            prop_assert!(d < 1e-9, "declined at distance {d}");
+            return Ok(());
+        }
+        let kept = |m: &ContactManifold<(), ()>| m.points.iter().filter(|p| p.dist < TAU).copied().collect::<Vec<_>>();
+        let (a, b) = (kept(&mine), kept(&theirs));
+        // The same points (a degenerate feature pair may repeat one a different number
+        // of times, which the caller's duplicate merging removes).
+        let near = |p: &parry3d_f64::query::TrackedContact<()>, q: &parry3d_f64::query::TrackedContact<()>| {
+            (p.local_p1 - q.local_p1).length() < 1e-9
+                && (p.local_p2 - q.local_p2).length() < 1e-9
+                && (p.dist - q.dist).abs() < 1e-9
+        };
+        for p in &a {
+            prop_assert!(b.iter().any(|q| near(p, q)), "{p:?} not in parry's {b:?}");
+        }
+        for q in &b {
+            prop_assert!(a.iter().any(|p| near(p, q)), "parry's {q:?} not in {a:?}");
+        }
+        if !a.is_empty() {
+            prop_assert!((mine.local_n1 - theirs.local_n1).length() < 1e-9);
+        }
+    }
 }
