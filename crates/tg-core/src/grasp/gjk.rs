@@ -173,9 +173,12 @@ fn nearer(f: Feature, g: Feature) -> Feature {
 }
 
 /// The closest feature of the tetrahedron `w` to the origin (Ericson 5.1.6), or `None`
-/// if the origin lies inside it.
+/// if the origin lies inside it. `w[3]` is the support point just added to the
+/// triangle `w[0..3]`, whose closest point `v` to the origin made it: the origin lies on
+/// `w[3]`'s side of that triangle's plane (GJK only adds a point with `v . w < v . v`),
+/// so only the three faces through `w[3]` are tested.
 fn tetrahedron(w: &[Vector; 4]) -> Option<Feature> {
-    const FACES: [[usize; 4]; 4] = [[0, 1, 2, 3], [0, 1, 3, 2], [0, 2, 3, 1], [1, 2, 3, 0]];
+    const FACES: [[usize; 4]; 3] = [[0, 1, 3, 2], [0, 2, 3, 1], [1, 2, 3, 0]];
     let mut best: Option<Feature> = None;
     for [i, j, k, l] in FACES {
         let (a, b, c, d) = (w[i], w[j], w[k], w[l]);
