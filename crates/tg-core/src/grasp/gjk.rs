@@ -187,7 +187,8 @@ fn tetrahedron(w: &[Vector; 4]) -> Option<Feature> {
         // The origin is beyond this face unless it is strictly on the fourth vertex's
         // side. A flat tetrahedron (the fourth vertex on the face's plane up to
         // round-off, as when a link face lies parallel to the triangle) has no inside:
-        // every face is tested, or round-off signs could call a separated pair touching.
+        // its faces are all tested, or round-off signs could call a separated pair
+        // touching.
         let flat = other_side.abs() <= FLAT * (d - a).length() * n.length();
         if !flat && origin_side * other_side > 0.0 {
             continue;
@@ -262,7 +263,7 @@ pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist:
 const CAST_TOLERANCE: f64 = 1e-9;
 
 /// The travel `t` in `[0, max_travel]` along the unit `u` after which the hull of `a`,
-/// moved by `t u`, first comes within `gap` of the hull of `b` (0 if it already is),
+/// moved by `t u`, first comes within `gap` of the triangle `tri` (0 if it already is),
 /// `None` if it does not. Conservative advancement along the closest direction `n`:
 /// the gap along a fixed `n` is a lower bound on the distance and shrinks at exactly
 /// `-u . n` per unit travel under a translation, so each step lands at or before the
@@ -272,20 +273,16 @@ const CAST_TOLERANCE: f64 = 1e-9;
 pub(super) fn cast(
     a: &[Vector],
     u: Vector,
-    b: &[Vector],
+    tri: &[Vector; 3],
     gap: f64,
     max_travel: f64,
 ) -> Option<f64> {
-    // Moving `b` back is the same relative motion and moves fewer vertices.
-    let mut moved = [Vector::ZERO; 3];
-    let count = b.len().min(moved.len());
     let mut t = 0.0;
     let mut dir = None;
     for _ in 0..MAX_ITERATIONS {
-        for (slot, p) in moved.iter_mut().zip(b) {
-            *slot = *p - u * t;
-        }
-        let Gjk::Closest(pa, pb) = closest(a, &moved[..count], dir, f64::INFINITY) else {
+        // Moving the triangle back is the same relative motion and moves fewer vertices.
+        let moved = tri.map(|p| p - u * t);
+        let Gjk::Closest(pa, pb) = closest(a, &moved, dir, f64::INFINITY) else {
             // Touching (or, at the start, overlapping): within any gap.
             return Some(t);
         };
@@ -576,7 +573,7 @@ mod tests {
             let reference = query::cast_shapes(&Pose::IDENTITY, u, &hull, &Pose::IDENTITY, Vector::ZERO, &tri, options)
                 .expect("cast")
                 .map(|h| h.time_of_impact);
-            let mine = cast(&a, u, &t, gap, 0.2);
+            let mine = cast(&a, u, &[t[0], t[1], t[2]], gap, 0.2);
             match (mine, reference) {
                 (Some(0.0), Some(y)) => {
                     // Already within the gap at the start: both say so.
