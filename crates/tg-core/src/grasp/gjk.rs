@@ -10,9 +10,6 @@
 
 use parry3d_f64::math::Vector;
 
-/// The most vertices a shape may have here (larger hulls keep parry's GJK).
-pub(super) const MAX_VERTICES: usize = 32;
-
 /// Iterations after which GJK stops with the best simplex it has (polytopes converge in
 /// far fewer: each step adds a support point no earlier simplex held).
 const MAX_ITERATIONS: usize = 64;
@@ -357,7 +354,7 @@ mod tests {
 
     fn cloud_and_triangle() -> impl Strategy<Value = (Vec<Vector>, Vec<Vector>)> {
         (
-            prop::collection::vec(prop::array::uniform3(-0.03f64..0.03), 5..20),
+            prop::collection::vec(prop::array::uniform3(-0.03f64..0.03), 5..60),
             prop::array::uniform3(-0.05f64..0.05),
             prop::array::uniform3(prop::array::uniform3(-0.06f64..0.06)),
         )

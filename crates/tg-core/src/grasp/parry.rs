@@ -334,16 +334,19 @@ impl LinkShape {
         &*self.shape
     }
 
-    /// The separating-axis bounds of the shape at `pose`.
-    fn extents(&self, pose: &Pose, support: &dyn SupportMap, hint: Option<Vector>) -> Extents {
-        Extents::new(
-            pose,
-            support,
-            self.shape.as_cuboid(),
-            self.shape.as_convex_polyhedron(),
-            self.local_box,
-            hint,
-        )
+    /// The separating-axis bounds of the shape at `pose`; `corners` are its vertices
+    /// there ([`Posed::corners`]).
+    fn extents<'a>(
+        &self,
+        pose: &Pose,
+        support: &dyn SupportMap,
+        hint: Option<Vector>,
+        corners: &'a [Vector],
+    ) -> Extents<'a> {
+        let cuboid = self.shape.as_cuboid();
+        // A box's projections are analytic; a hull's are one pass over its vertices.
+        let vertices = if cuboid.is_some() { &[][..] } else { corners };
+        Extents::new(pose, support, cuboid, vertices, self.local_box, hint)
     }
 }
 
@@ -424,11 +427,11 @@ pub(super) fn cast_linear(
             .map(|h| h.time_of_impact)
             .filter(|t| t.is_finite() && *t <= max_travel));
     };
-    let extents = s.extents(&pose, support, None);
+    let posed = Posed::new(link, s);
+    let extents = s.extents(&pose, support, None, posed.corners());
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
-    let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
-    let vertices = object_frame_corners(link, s, &mut buf);
+    let vertices = posed.polytope();
     let best = mesh.bvh().find_best(
         max_travel,
         |node: &BvhNode, _| extents.entry_time_box(node.mins(), node.maxs(), vel, gap),
@@ -503,23 +506,50 @@ pub(super) fn hull_triangle_manifold(
     true
 }
 
-/// A box or hull's vertices in the object frame (link frame `link`), written into `buf`,
-/// for the vertex GJK; `None` for round shapes and hulls too large for `buf` (parry's
-/// queries take those).
-fn object_frame_corners<'a>(
-    link: &Isometry3<f64>,
-    s: &LinkShape,
-    buf: &'a mut [Vector; gjk::MAX_VERTICES],
-) -> Option<&'a [Vector]> {
-    let count = s.corners.len();
-    if count == 0 || count > buf.len() {
-        return None;
+/// Corners a posed shape keeps on the stack (a Barrett hull has 16; larger URDF hulls
+/// spill to the heap).
+const STACK_CORNERS: usize = 32;
+
+/// A link shape's vertices (box or hull corners) in the object frame, computed once per
+/// query for its bounds and the vertex GJK: on the stack when they fit, else on the heap.
+struct Posed {
+    buf: [Vector; STACK_CORNERS],
+    spill: Vec<Vector>,
+    count: usize,
+}
+
+impl Posed {
+    /// The corners of `s` with its link frame at `link` (none for round shapes).
+    fn new(link: &Isometry3<f64>, s: &LinkShape) -> Self {
+        let at = to_pose(link);
+        let mut posed = Self {
+            buf: [Vector::ZERO; STACK_CORNERS],
+            spill: Vec::new(),
+            count: s.corners.len(),
+        };
+        if posed.count <= posed.buf.len() {
+            for (slot, c) in posed.buf.iter_mut().zip(&s.corners) {
+                *slot = at * to_vec(&c.coords);
+            }
+        } else {
+            posed.spill = s.corners.iter().map(|c| at * to_vec(&c.coords)).collect();
+        }
+        posed
     }
-    let at = to_pose(link);
-    for (slot, c) in buf.iter_mut().zip(&s.corners) {
-        *slot = at * to_vec(&c.coords);
+
+    /// The corners (empty for round shapes).
+    fn corners(&self) -> &[Vector] {
+        if self.spill.is_empty() {
+            self.buf.get(..self.count).unwrap_or(&[])
+        } else {
+            &self.spill
+        }
     }
-    buf.get(..count)
+
+    /// The corners, if the shape has any (the vertex GJK applies).
+    fn polytope(&self) -> Option<&[Vector]> {
+        Some(self.corners()).filter(|c| !c.is_empty())
+    }
 }
 
 /// The time window `(enter, leave)` in which an interval `[lo, hi]` moving at `v` per
@@ -554,7 +584,7 @@ fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
 /// own frame's axes. The gap between two sets' extents along any unit axis is a lower
 /// bound on their distance, and the shape's own axes make it tight for its faces, where
 /// the axis-aligned box of a rotated link is loose.
-struct Extents {
+struct Extents<'a> {
     /// For a box: its centre and half-axis vectors, which give exact projections in a
     /// few flops where a support query costs a virtual call and two rotations.
     cuboid: Option<(Vector, [Vector; 3])>,
@@ -563,7 +593,7 @@ struct Extents {
     bbox: (Vector, [Vector; 3]),
     /// For a convex hull: its vertices in the object frame, so a projection is one pass
     /// over them instead of two support queries.
-    vertices: Vec<Vector>,
+    vertices: &'a [Vector],
     axes: [Vector; 7],
     lo: [f64; 7],
     hi: [f64; 7],
@@ -571,7 +601,7 @@ struct Extents {
     count: usize,
 }
 
-impl Extents {
+impl<'a> Extents<'a> {
     /// The extents along the world and shape axes, and along `hint` (a unit vector, e.g.
     /// the last separating direction of this pair, which makes the bound nearly exact
     /// for a convex neighbourhood of the object) if given.
@@ -579,7 +609,7 @@ impl Extents {
         pose: &Pose,
         shape: &dyn SupportMap,
         cuboid: Option<&Cuboid>,
-        hull: Option<&ConvexPolyhedron>,
+        vertices: &'a [Vector],
         local_box: (Vector, Vector),
         hint: Option<Vector>,
     ) -> Self {
@@ -593,8 +623,6 @@ impl Extents {
                 r * Vector::Z * bh.z,
             ],
         );
-        let vertices =
-            hull.map_or_else(Vec::new, |h| h.points().iter().map(|&v| pose * v).collect());
         let cuboid = cuboid.map(|c| {
             let h = c.half_extents;
             (
@@ -656,7 +684,7 @@ impl Extents {
             }
             None if !self.vertices.is_empty() => {
                 let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                for v in &self.vertices {
+                for v in self.vertices {
                     let h = v.x * u.x + v.y * u.y + v.z * u.z;
                     // Plain selects (not f64::min's NaN handling): no NaN reaches here.
                     lo = if h < lo { h } else { lo };
@@ -677,7 +705,7 @@ impl Extents {
             Some(_) => self.project(shape, pose, u).0,
             None if !self.vertices.is_empty() => {
                 let mut lo = f64::INFINITY;
-                for v in &self.vertices {
+                for v in self.vertices {
                     let h = v.x * u.x + v.y * u.y + v.z * u.z;
                     lo = if h < lo { h } else { lo };
                 }
@@ -904,15 +932,16 @@ pub(super) fn distance_to_object(
             .map_err(|_| unsupported("distance"))?;
         return Ok((d.distance.min(cap), None, None));
     };
-    let extents = std::cell::RefCell::new(s.extents(&pose, support, hint.map(to_vec)));
+    let posed = Posed::new(link, s);
+    let extents =
+        std::cell::RefCell::new(s.extents(&pose, support, hint.map(to_vec), posed.corners()));
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let closest = std::cell::Cell::new(None);
     // GJK starts from the latest separating direction (object to link) when there is
     // one: the support point of the difference there is already the likely closest pair.
     let direction = std::cell::Cell::new(hint.map(to_vec));
-    let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
-    let vertices = object_frame_corners(link, s, &mut buf);
+    let vertices = posed.polytope();
     let found_at = |p_obj: Vector, p_link: Vector, best: f64| {
         let d = (p_link - p_obj).length();
         (d < best).then(|| {
@@ -1203,14 +1232,14 @@ pub(super) fn manifold_contacts(
     let Some(support) = shape.as_support_map() else {
         return Err(unsupported("contact manifolds of a non-convex link shape"));
     };
-    let extents = s.extents(&pose, support, hint.map(to_vec));
+    let posed = Posed::new(link, s);
+    let extents = s.extents(&pose, support, hint.map(to_vec), posed.corners());
     let mesh = &object.mesh;
     let pos12 = pose.inverse();
     // Hulls go through parry's polygonal-feature manifold with the vertex GJK's
     // direction (boxes have parry's own box-triangle routine, which needs no GJK).
     let hull = s.shape.as_convex_polyhedron();
-    let mut buf = [Vector::ZERO; gjk::MAX_VERTICES];
-    let vertices = object_frame_corners(link, s, &mut buf);
+    let vertices = posed.polytope();
     let mut near: Vec<u32> = Vec::new();
     object.tree.for_each_near(
         |node| extents.gap_to_node(node, support, &pose, prediction) < prediction,
