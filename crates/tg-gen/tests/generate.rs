@@ -241,6 +241,40 @@ fn ctrl_c_closes_every_shard_and_resume_finishes_the_run() {
 }
 
 #[test]
+fn one_interrupt_delivered_twice_still_closes_the_run() {
+    // `timeout -s INT` signals the process and then its group, so the supervisor gets
+    // SIGINT twice within microseconds: one interrupt, not the second Ctrl-C that leaves
+    // at once without a manifest.
+    let dir = scratch("sigint-twice");
+    let cfg = write_config(&dir, CONFIG);
+    let run = dir.join("run");
+    let mut child = generate_cmd(&cfg, &run, 2)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    for _ in 0..2 {
+        assert!(
+            Command::new("kill")
+                .args(["-INT", &pid])
+                .status()
+                .unwrap()
+                .success()
+        );
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    assert!(run.join("manifest.json").is_file(), "no manifest");
+    for f in shard_files(&run).unwrap().into_values().flatten() {
+        let c = tg_gen::shard::read_shard(&f).unwrap();
+        assert!(c.damaged.is_empty() && c.complete, "{}", f.display());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn watchdog_replaces_hung_and_aborting_workers_and_loses_nothing() {
     let dir = scratch("watchdog");
     let cfg = write_config(&dir, CONFIG);

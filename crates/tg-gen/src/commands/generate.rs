@@ -6,6 +6,7 @@ use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, bail};
 use serde::Serialize;
@@ -16,6 +17,11 @@ use crate::plan;
 use crate::pool::{self, PoolOutcome};
 use crate::scan::{self, Counts};
 use crate::worker::CONFIG_FILE;
+
+/// A second interrupt leaves at once only this long after the first: one signal
+/// delivered twice (to the process and to its group, as `timeout -s INT` does) is one
+/// interrupt, which closes every shard and writes the manifest.
+const FORCE_AFTER: Duration = Duration::from_millis(500);
 
 /// The manifest's file name.
 pub const MANIFEST_FILE: &str = "manifest.json";
@@ -239,8 +245,12 @@ pub fn run(args: &GenerateArgs) -> anyhow::Result<()> {
     let interrupt = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupt.clone();
+        let first = std::sync::OnceLock::<Instant>::new();
         ctrlc::set_handler(move || {
-            if flag.swap(true, Ordering::Relaxed) {
+            let now = Instant::now();
+            if !flag.swap(true, Ordering::Relaxed) {
+                let _ = first.set(now);
+            } else if first.get().is_some_and(|t| now - *t >= FORCE_AFTER) {
                 // A second Ctrl-C: leave now; shards stay valid up to their last commit.
                 std::process::exit(130);
             }
