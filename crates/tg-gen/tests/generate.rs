@@ -70,6 +70,28 @@ fn generate_cmd(config: &Path, out: &Path, workers: usize) -> Command {
     c
 }
 
+/// Runs `generate` with two workers into `out`, sends its supervisor `signals` SIGINTs
+/// back to back after 1.5 s, and returns how it exited.
+fn interrupted_generate(config: &Path, out: &Path, signals: usize) -> std::process::ExitStatus {
+    let mut child = generate_cmd(config, out, 2)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    for _ in 0..signals {
+        assert!(
+            Command::new("kill")
+                .args(["-INT", &pid])
+                .status()
+                .unwrap()
+                .success()
+        );
+    }
+    child.wait().unwrap()
+}
+
 fn generate(config: &Path, out: &Path, workers: usize) {
     ok(&generate_cmd(config, out, workers).output().unwrap());
 }
@@ -211,22 +233,8 @@ fn ctrl_c_closes_every_shard_and_resume_finishes_the_run() {
     let full = dir.join("full");
     generate(&cfg, &full, 2);
     let run = dir.join("run");
-    let mut child = generate_cmd(&cfg, &run, 2)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
     // SIGINT to the supervisor alone, as a terminal's Ctrl-C would deliver it to it.
-    let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let status = child.wait().unwrap();
+    let status = interrupted_generate(&cfg, &run, 1);
     assert!(status.success(), "{status:?}");
     let mut unfinished = 0;
     for f in shard_files(&run).unwrap().into_values().flatten() {
@@ -248,23 +256,7 @@ fn one_interrupt_delivered_twice_still_closes_the_run() {
     let dir = scratch("sigint-twice");
     let cfg = write_config(&dir, CONFIG);
     let run = dir.join("run");
-    let mut child = generate_cmd(&cfg, &run, 2)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    let pid = child.id().to_string();
-    for _ in 0..2 {
-        assert!(
-            Command::new("kill")
-                .args(["-INT", &pid])
-                .status()
-                .unwrap()
-                .success()
-        );
-    }
-    let status = child.wait().unwrap();
+    let status = interrupted_generate(&cfg, &run, 2);
     assert!(status.success(), "{status:?}");
     assert!(run.join("manifest.json").is_file(), "no manifest");
     for f in shard_files(&run).unwrap().into_values().flatten() {
