@@ -6,7 +6,7 @@
 //! 1. the grasp policy gives the contacts ([`crate::grasp`]);
 //! 2. epsilon and force closure ([`crate::metrics::epsilon`]; its own closure LP skips
 //!    the hull for most random grasps);
-//! 3. E_h[6] only when the grasp is force closure: the thesis evaluates the LP metrics of
+//! 3. E_h\[6\] only when the grasp is force closure: the thesis evaluates the LP metrics of
 //!    stable grasps, and the viable test (eq. 6.1, eps > 0.15 and sum E_h < 250) needs
 //!    E_h only where eps > 0.15 > 0 holds anyway. A grasp whose E_h was skipped records
 //!    `None`; its metric vector reads E_h = +inf (pick -inf, not viable);
@@ -150,7 +150,7 @@ pub struct GraspRecord {
     pub epsilon: Epsilon,
     /// Whether epsilon found force closure.
     pub force_closure: bool,
-    /// E_h[6], computed only for force-closure grasps.
+    /// E_h\[6\], computed only for force-closure grasps.
     pub e_h: Option<HoldEffort>,
     /// Rotational inertia about the wrist axis, I (kg m^2).
     pub inertia: f64,

@@ -490,7 +490,7 @@ impl GraspLp {
 /// any fixed wrench (only the fixed wrench changes between thesis E_h's six gravity
 /// directions, so the factorisation structure is reused).
 ///
-/// clarabel is given the LP dual of the thesis' program (see [`dual_rows`]); the
+/// clarabel is given the LP dual of the thesis' program (built in `AssembledLp::new`); the
 /// contact forces are its dual variables.
 pub struct AssembledLp {
     frames: Vec<ContactFrame>,

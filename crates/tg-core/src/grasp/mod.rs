@@ -89,6 +89,19 @@
 //! by the best it has found, so a better triangle found early pays for itself), and the
 //! approach's casts on the surface tree with its slab bounds instead of parry's tree (no
 //! faster).
+//! Directional conservative advancement (the C2A idea: along the last separating
+//! direction `n` a triangle's separation shrinks only at the link's approach speed along
+//! `n`, which grows at most at the link's acceleration bound, 3 |omega| times its lever
+//! speed; each triangle is safe until the later of that and its plain bound) was also
+//! measured and dropped. Exact over every triangle it would cut the object evaluations
+//! from 69 to 47 per grasp; as a search keyed by that time it cut them to 59-63, but each
+//! search opened 50-60 nodes with 12-16 GJK calls (over 100 nodes between 0.5 and 2 mm)
+//! where a distance search opens 23, so grasps were 2.5 times slower. Beyond about a
+//! third of a radian the quadratic growth term makes the directional bound weaker than
+//! the plain one, so far away only the plain bound prunes, and near the object the search
+//! has to open the whole patch under the link. Padding the tree nodes by 55% changed
+//! nothing (the node bounds are not memory-bound), and the relaxation constants sit on a
+//! plateau (`RELAX` 1.25 to 3, `NEAR_FRACTION` 0.6 to 0.9 in `parry`: within noise).
 
 pub mod friction;
 mod gjk;

@@ -86,7 +86,7 @@ Numbers in the output JSON are JSON numbers when finite and the strings \"inf\",
 ///
 /// Every field's value is checked as it is read, so a bad value is reported with its
 /// field name and serde_json's line and column; the rules between fields are checked by
-/// [`ContactsFile::validate`].
+/// `ContactsFile::validate`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactsFile {
