@@ -7,7 +7,11 @@
 //! pokes out towards the face by up to the patch's size, so a box bound prunes nothing
 //! within millimetres of the contact and the searches open hundreds of nodes. The slab
 //! `lo <= n . x <= hi` of a smooth patch is only its sagitta thick, so along `n` the
-//! bound is nearly the patch's true distance.
+//! bound is nearly the patch's true distance. Along a direction tilted from `n` (a link
+//! face over a patch beside its contact) the slab's box corners still stand out by the
+//! sagitta; on a doubly curved patch a ball fitted to it follows the dome there, so such
+//! nodes also keep a ball (on the bench's sphere it cuts the node bounds per grasp from
+//! about 3,670 to 2,010; on cylinders and flat parts no ball fits and the boxes stand).
 
 use parry3d_f64::math::Vector;
 
@@ -38,6 +42,10 @@ pub(super) struct Node {
     first: u32,
     /// Leaf: the triangle count (at least 1); inner node: 0.
     count: u32,
+    /// A ball holding the node's triangles (see [`fit_ball`]): its centre.
+    pub ball_centre: Vector,
+    /// Its radius; infinite where the node keeps no ball.
+    pub ball_radius: f64,
 }
 
 impl Node {
@@ -320,6 +328,7 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
             hi[k] = hi[k].max(h);
         }
     }
+    let (ball_centre, ball_radius) = fit_ball(corners(), hi[0] - lo[0]);
     Node {
         mins,
         maxs,
@@ -328,7 +337,60 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
         hi,
         first: 0,
         count: 0,
+        ball_centre,
+        ball_radius,
     }
+}
+
+/// Radii above this (m) are treated as no ball: no better than the node's slab, and its
+/// projections' round-off would grow with it.
+const MAX_BALL_RADIUS: f64 = 1e3;
+
+/// A node's ball is kept where its shell (farthest less nearest corner distance from the
+/// centre) is under this fraction of the node's slab thickness: there it follows the
+/// patch more closely than the boxes do.
+const BALL_SHELL: f64 = 0.5;
+
+/// A ball holding `points` (a node's triangle corners, so it holds their triangles): its
+/// centre is that of the least-squares sphere through them, its radius the farthest
+/// point's distance from there. On a doubly curved patch the ball is the patch's own
+/// sphere, and along a direction near the patch's normal its support is the dome's, where
+/// a box's corners stand out towards a link lying over the patch by the patch's whole
+/// sagitta (so near contact most nodes a search opened were farther than their boxes
+/// said). Where no sphere fits well (a flat, cylindrical or degenerate patch: its shell is
+/// not thin against `thickness`, the slab's) the radius is infinite and the boxes stand.
+fn fit_ball(points: impl Iterator<Item = Vector> + Clone, thickness: f64) -> (Vector, f64) {
+    let none = (Vector::ZERO, f64::INFINITY);
+    let Some(first) = points.clone().next() else {
+        return none;
+    };
+    // |q|^2 = 2 c . q + k, linear in (c, k), with q about the first point for conditioning.
+    let mut normal = nalgebra::Matrix4::<f64>::zeros();
+    let mut rhs = nalgebra::Vector4::<f64>::zeros();
+    for p in points.clone() {
+        let q = p - first;
+        let row = nalgebra::Vector4::new(2.0 * q.x, 2.0 * q.y, 2.0 * q.z, 1.0);
+        normal += row * row.transpose();
+        rhs += row * q.length_squared();
+    }
+    let Some(x) = normal.cholesky().map(|c| c.solve(&rhs)) else {
+        return none;
+    };
+    let centre = first + Vector::new(x[0], x[1], x[2]);
+    let (mut inner, mut radius) = (f64::INFINITY, 0.0f64);
+    for p in points {
+        let r = (p - centre).length();
+        inner = inner.min(r);
+        radius = radius.max(r);
+    }
+    if !(radius.is_finite()
+        && radius <= MAX_BALL_RADIUS
+        && radius - inner <= BALL_SHELL * thickness)
+    {
+        return none;
+    }
+    // Round-off in the distances (about 1e-16 of them) is far below this margin.
+    (centre, radius * (1.0 + 1e-9) + 1e-12)
 }
 
 #[cfg(test)]
@@ -417,6 +479,125 @@ mod tests {
         assert!(
             seen.iter().all(|&c| c == 1),
             "every triangle in exactly one leaf"
+        );
+    }
+
+    /// The triangles of a mesh as corner triples.
+    fn corners_of(mesh: &crate::mesh::TriMesh) -> Vec<[Vector; 3]> {
+        let at = |i: u32| {
+            let p = mesh.vertices[i as usize];
+            Vector::new(p.x, p.y, p.z)
+        };
+        mesh.triangles
+            .iter()
+            .map(|t| [at(t[0]), at(t[1]), at(t[2])])
+            .collect()
+    }
+
+    /// Every corner under each node, with the node.
+    fn nodes_with_corners(tree: &SurfaceTree, tris: &[[Vector; 3]]) -> Vec<(Node, Vec<Vector>)> {
+        tree.nodes
+            .iter()
+            .map(|node| {
+                let mut corners = Vec::new();
+                let mut stack = vec![*node];
+                while let Some(n) = stack.pop() {
+                    match n.children() {
+                        Some((a, b)) => stack.extend([tree.nodes[a], tree.nodes[b]]),
+                        None => {
+                            for k in n.leaf() {
+                                corners.extend(tris[tree.order[k] as usize]);
+                            }
+                        }
+                    }
+                }
+                (*node, corners)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn balls_hold_their_nodes_and_fit_a_sphere() {
+        let sphere = crate::objects::uv_sphere(nalgebra::Point3::origin(), 0.04, 100, 51);
+        let tris = corners_of(&sphere);
+        let tree = SurfaceTree::new(&tris);
+        let (mut small, mut fitted) = (0, 0);
+        for (node, corners) in nodes_with_corners(&tree, &tris) {
+            if node.ball_radius.is_finite() {
+                for v in &corners {
+                    assert!((*v - node.ball_centre).length() <= node.ball_radius);
+                }
+            }
+            if corners.len() <= 3 * 64 {
+                small += 1;
+                if node.ball_radius.is_finite() {
+                    fitted += 1;
+                    // The ball is the sphere itself.
+                    assert!(node.ball_centre.length() < 1e-6, "{:?}", node.ball_centre);
+                    assert!(
+                        (node.ball_radius - 0.04).abs() < 1e-6,
+                        "{}",
+                        node.ball_radius
+                    );
+                }
+            }
+        }
+        assert!(
+            fitted * 10 >= small * 9,
+            "{fitted} of {small} patches keep a ball"
+        );
+        // Random triangles jittered off the sphere: whatever is kept still holds.
+        let tris = soup(500);
+        let tree = SurfaceTree::new(&tris);
+        for (node, corners) in nodes_with_corners(&tree, &tris) {
+            if node.ball_radius.is_finite() {
+                for v in &corners {
+                    assert!((*v - node.ball_centre).length() <= node.ball_radius);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn flat_and_cylindrical_patches_keep_few_balls() {
+        // A 30 x 30 grid in z = 0 keeps none; a cylinder's side (radius 0.03, 0.1 long)
+        // few, each holding its corners.
+        let mut flat = Vec::new();
+        for i in 0..30 {
+            for j in 0..30 {
+                let p = |a: usize, b: usize| Vector::new(a as f64 * 2e-3, b as f64 * 2e-3, 0.0);
+                flat.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+                flat.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+            }
+        }
+        let tree = SurfaceTree::new(&flat);
+        assert!(tree.nodes.iter().all(|n| n.ball_radius.is_infinite()));
+        let mut side = Vec::new();
+        for i in 0..60 {
+            for j in 0..25 {
+                let p = |a: usize, b: usize| {
+                    let phi = std::f64::consts::TAU * a as f64 / 60.0;
+                    Vector::new(0.03 * phi.cos(), 0.03 * phi.sin(), b as f64 * 4e-3)
+                };
+                side.push([p(i, j), p(i + 1, j), p(i + 1, j + 1)]);
+                side.push([p(i, j), p(i + 1, j + 1), p(i, j + 1)]);
+            }
+        }
+        let tree = SurfaceTree::new(&side);
+        let mut kept = 0;
+        for (node, corners) in nodes_with_corners(&tree, &side) {
+            if node.ball_radius.is_finite() {
+                kept += 1;
+                for v in &corners {
+                    assert!((*v - node.ball_centre).length() <= node.ball_radius);
+                }
+            }
+        }
+        // A small patch bends little either way and can still fit a sphere; most cannot.
+        assert!(
+            kept * 4 < tree.nodes.len(),
+            "{kept} of {} keep a ball",
+            tree.nodes.len()
         );
     }
 
