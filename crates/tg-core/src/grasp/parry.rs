@@ -742,7 +742,7 @@ impl<'a> Extents<'a> {
     /// A lower bound on the distance to the triangles of a tree node (0 if none found),
     /// stopping once the bound reaches `enough`: the world axes; the shape's own axes and
     /// the hint against the tightest of the node's axis-aligned and oriented boxes and its
-    /// ball where it keeps one; the
+    /// cap where it keeps one; the
     /// node's slab normal (with the shape's bounding box, then exactly). Most nodes a
     /// search meets are not pruned and pay for every test, so the order is by how often
     /// a test prunes (measured on the grasp bench: the world axes and the link's own axes
@@ -773,10 +773,9 @@ impl<'a> Extents<'a> {
             let o_reach = e[0].abs() * half[0] + e[1].abs() * half[1] + e[2].abs() * half[2];
             let mut n_lo = above(centre - reach, o_mid - o_reach);
             let mut n_hi = below(centre + reach, o_mid + o_reach);
-            if node.ball_radius.is_finite() {
-                let mid = node.ball_centre.dot(u);
-                n_lo = above(n_lo, mid - node.ball_radius);
-                n_hi = below(n_hi, mid + node.ball_radius);
+            if let Some((c_lo, c_hi)) = node.cap(u, e[0]) {
+                n_lo = above(n_lo, c_lo);
+                n_hi = below(n_hi, c_hi);
             }
             gap = above(gap, self.lo[k] - n_hi);
             gap = above(gap, n_lo - self.hi[k]);

@@ -9,9 +9,10 @@
 //! `lo <= n . x <= hi` of a smooth patch is only its sagitta thick, so along `n` the
 //! bound is nearly the patch's true distance. Along a direction tilted from `n` (a link
 //! face over a patch beside its contact) the slab's box corners still stand out by the
-//! sagitta; on a doubly curved patch a ball fitted to it follows the dome there, so such
-//! nodes also keep a ball (on the bench's sphere it cuts the node bounds per grasp from
-//! about 3,670 to 2,010; on cylinders and flat parts no ball fits and the boxes stand).
+//! sagitta; on a doubly curved patch a ball fitted to it, cut by the slab's lower side
+//! (a cap over the patch), follows the dome there, so such nodes of 16 or more triangles
+//! also keep one (on the bench's sphere it cuts the node bounds per grasp from about
+//! 3,670 to 1,520; on cylinders and flat parts no ball fits and the boxes stand).
 
 use parry3d_f64::math::Vector;
 
@@ -42,13 +43,44 @@ pub(super) struct Node {
     first: u32,
     /// Leaf: the triangle count (at least 1); inner node: 0.
     count: u32,
-    /// A ball holding the node's triangles (see [`fit_ball`]): its centre.
+    /// A ball holding the node's triangles (see [`fit_ball`]; none below
+    /// [`BALL_MIN_TRIANGLES`]): its centre.
     pub ball_centre: Vector,
     /// Its radius; infinite where the node keeps no ball.
     pub ball_radius: f64,
+    /// The ball cut by the slab's lower side `axes[0] . x >= lo[0]`, a cap over the
+    /// patch: the side's height above the ball's centre along `axes[0]` (negative below).
+    pub cap_height: f64,
+    /// The radius of the circle where the side cuts the ball.
+    pub cap_radius: f64,
 }
 
 impl Node {
+    /// An interval holding `x . u` over the node's cap (ball and slab side; `u` a unit
+    /// vector, `along` its component `axes[0] . u`), if it keeps a ball. Over the cap the
+    /// largest `x . u` is the ball's, where that point clears the side, else on the
+    /// circle where the side cuts the ball; the smallest likewise along `-u`.
+    #[inline]
+    pub fn cap(&self, u: Vector, along: f64) -> Option<(f64, f64)> {
+        if !self.ball_radius.is_finite() {
+            return None;
+        }
+        let mid = self.ball_centre.dot(u);
+        let (h, r, rho) = (self.cap_height, self.cap_radius, self.ball_radius);
+        let (up, down) = (rho * along >= h, -rho * along >= h);
+        if up && down {
+            return Some((mid - rho, mid + rho));
+        }
+        let rim = r * (1.0 - along * along).max(0.0).sqrt();
+        let hi = if up { mid + rho } else { mid + h * along + rim };
+        let lo = if down {
+            mid - rho
+        } else {
+            mid + h * along - rim
+        };
+        Some((lo, hi))
+    }
+
     /// The triangles of a leaf, as a range of [`SurfaceTree::order`] (empty for inner nodes).
     pub fn leaf(&self) -> std::ops::Range<usize> {
         let first = self.first as usize;
@@ -328,7 +360,19 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
             hi[k] = hi[k].max(h);
         }
     }
-    let (ball_centre, ball_radius) = fit_ball(corners(), hi[0] - lo[0]);
+    let (ball_centre, ball_radius) = if ids.len() >= BALL_MIN_TRIANGLES {
+        fit_ball(corners(), hi[0] - lo[0])
+    } else {
+        (Vector::ZERO, f64::INFINITY)
+    };
+    let cap_height = lo[0] - ball_centre.dot(axes[0]);
+    // The difference of squares loses up to a few ulps of the radius squared: the root's
+    // error is then under 2e-8 of the radius, which the margin covers.
+    let cap_radius = (ball_radius * ball_radius - cap_height * cap_height)
+        .max(0.0)
+        .sqrt()
+        + 2e-8 * ball_radius
+        + 1e-12;
     Node {
         mins,
         maxs,
@@ -339,8 +383,14 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
         count: 0,
         ball_centre,
         ball_radius,
+        cap_height,
+        cap_radius,
     }
 }
+
+/// Nodes of fewer triangles keep no ball: pruning one saves little, and the cap's bound
+/// costs a few flops on every test (measured on the grasp timing: 16 beat 0 and 64).
+const BALL_MIN_TRIANGLES: usize = 16;
 
 /// Radii above this (m) are treated as no ball: no better than the node's slab, and its
 /// projections' round-off would grow with it.
@@ -528,7 +578,10 @@ mod tests {
                     assert!((*v - node.ball_centre).length() <= node.ball_radius);
                 }
             }
-            if corners.len() <= 3 * 64 {
+            let count = corners.len() / 3;
+            if count < BALL_MIN_TRIANGLES {
+                assert!(node.ball_radius.is_infinite());
+            } else if count <= 64 {
                 small += 1;
                 if node.ball_radius.is_finite() {
                     fitted += 1;
@@ -556,6 +609,38 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn caps_hold_their_corners_along_every_direction() {
+        let sphere = crate::objects::uv_sphere(nalgebra::Point3::origin(), 0.04, 40, 21);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut checked = 0;
+        for tris in [corners_of(&sphere), soup(400)] {
+            let tree = SurfaceTree::new(&tris);
+            for (node, corners) in nodes_with_corners(&tree, &tris) {
+                for _ in 0..40 {
+                    let Some(u) = Vector::new(next(), next(), next()).try_normalize() else {
+                        continue;
+                    };
+                    let Some((lo, hi)) = node.cap(u, node.axes[0].dot(u)) else {
+                        continue;
+                    };
+                    checked += 1;
+                    for v in &corners {
+                        let h = v.dot(u);
+                        assert!(h >= lo && h <= hi, "{h} outside [{lo}, {hi}]");
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} caps checked");
     }
 
     #[test]
