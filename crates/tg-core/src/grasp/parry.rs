@@ -773,7 +773,7 @@ impl<'a> Extents<'a> {
             let o_reach = e[0].abs() * half[0] + e[1].abs() * half[1] + e[2].abs() * half[2];
             let mut n_lo = above(centre - reach, o_mid - o_reach);
             let mut n_hi = below(centre + reach, o_mid + o_reach);
-            if let Some((c_lo, c_hi)) = node.cap(u, e[0]) {
+            if let Some((c_lo, c_hi)) = node.cap.map(|c| c.project(u, e[0])) {
                 n_lo = above(n_lo, c_lo);
                 n_hi = below(n_hi, c_hi);
             }

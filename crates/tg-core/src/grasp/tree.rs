@@ -43,33 +43,36 @@ pub(super) struct Node {
     first: u32,
     /// Leaf: the triangle count (at least 1); inner node: 0.
     count: u32,
-    /// A ball holding the node's triangles (see [`fit_ball`]; none below
-    /// [`BALL_MIN_TRIANGLES`]): its centre.
-    pub ball_centre: Vector,
-    /// Its radius; infinite where the node keeps no ball.
-    pub ball_radius: f64,
-    /// The ball cut by the slab's lower side `axes[0] . x >= lo[0]`, a cap over the
-    /// patch: the side's height above the ball's centre along `axes[0]` (negative below).
-    pub cap_height: f64,
-    /// The radius of the circle where the side cuts the ball.
-    pub cap_radius: f64,
+    /// A cap over the node's patch holding its triangles (none below
+    /// [`BALL_MIN_TRIANGLES`] or where no ball fits, see [`fit_ball`]).
+    pub cap: Option<Cap>,
 }
 
-impl Node {
-    /// An interval holding `x . u` over the node's cap (ball and slab side; `u` a unit
-    /// vector, `along` its component `axes[0] . u`), if it keeps a ball. Over the cap the
-    /// largest `x . u` is the ball's, where that point clears the side, else on the
-    /// circle where the side cuts the ball; the smallest likewise along `-u`.
+/// A ball holding a node's triangles cut by its slab's lower side `n . x >= lo`
+/// (`n = axes[0]`): a cap over the patch.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Cap {
+    /// The ball's centre.
+    pub centre: Vector,
+    /// Its radius.
+    pub radius: f64,
+    /// The side's height above the centre along `n` (negative below).
+    height: f64,
+    /// The radius of the circle where the side cuts the ball.
+    rim: f64,
+}
+
+impl Cap {
+    /// An interval holding `x . u` over the cap (`u` a unit vector, `along` its component
+    /// `n . u`). The largest `x . u` is the ball's, where that point clears the side, else
+    /// on the circle where the side cuts the ball; the smallest likewise along `-u`.
     #[inline]
-    pub fn cap(&self, u: Vector, along: f64) -> Option<(f64, f64)> {
-        if !self.ball_radius.is_finite() {
-            return None;
-        }
-        let mid = self.ball_centre.dot(u);
-        let (h, r, rho) = (self.cap_height, self.cap_radius, self.ball_radius);
+    pub fn project(&self, u: Vector, along: f64) -> (f64, f64) {
+        let mid = self.centre.dot(u);
+        let (h, r, rho) = (self.height, self.rim, self.radius);
         let (up, down) = (rho * along >= h, -rho * along >= h);
         if up && down {
-            return Some((mid - rho, mid + rho));
+            return (mid - rho, mid + rho);
         }
         let rim = r * (1.0 - along * along).max(0.0).sqrt();
         let hi = if up { mid + rho } else { mid + h * along + rim };
@@ -78,9 +81,11 @@ impl Node {
         } else {
             mid + h * along - rim
         };
-        Some((lo, hi))
+        (lo, hi)
     }
+}
 
+impl Node {
     /// The triangles of a leaf, as a range of [`SurfaceTree::order`] (empty for inner nodes).
     pub fn leaf(&self) -> std::ops::Range<usize> {
         let first = self.first as usize;
@@ -360,19 +365,21 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
             hi[k] = hi[k].max(h);
         }
     }
-    let (ball_centre, ball_radius) = if ids.len() >= BALL_MIN_TRIANGLES {
-        fit_ball(corners(), hi[0] - lo[0])
-    } else {
-        (Vector::ZERO, f64::INFINITY)
-    };
-    let cap_height = lo[0] - ball_centre.dot(axes[0]);
-    // The difference of squares loses up to a few ulps of the radius squared: the root's
-    // error is then under 2e-8 of the radius, which the margin covers.
-    let cap_radius = (ball_radius * ball_radius - cap_height * cap_height)
-        .max(0.0)
-        .sqrt()
-        + 2e-8 * ball_radius
-        + 1e-12;
+    let cap = (ids.len() >= BALL_MIN_TRIANGLES)
+        .then(|| fit_ball(corners(), hi[0] - lo[0]))
+        .flatten()
+        .map(|(centre, radius)| {
+            let height = lo[0] - centre.dot(axes[0]);
+            // The difference of squares loses up to a few ulps of the radius squared: the
+            // root's error is then under 2e-8 of the radius, which the margin covers.
+            let rim = (radius * radius - height * height).max(0.0).sqrt() + 2e-8 * radius + 1e-12;
+            Cap {
+                centre,
+                radius,
+                height,
+                rim,
+            }
+        });
     Node {
         mins,
         maxs,
@@ -381,10 +388,7 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
         hi,
         first: 0,
         count: 0,
-        ball_centre,
-        ball_radius,
-        cap_height,
-        cap_radius,
+        cap,
     }
 }
 
@@ -407,13 +411,10 @@ const BALL_SHELL: f64 = 0.5;
 /// sphere, and along a direction near the patch's normal its support is the dome's, where
 /// a box's corners stand out towards a link lying over the patch by the patch's whole
 /// sagitta (so near contact most nodes a search opened were farther than their boxes
-/// said). Where no sphere fits well (a flat, cylindrical or degenerate patch: its shell is
-/// not thin against `thickness`, the slab's) the radius is infinite and the boxes stand.
-fn fit_ball(points: impl Iterator<Item = Vector> + Clone, thickness: f64) -> (Vector, f64) {
-    let none = (Vector::ZERO, f64::INFINITY);
-    let Some(first) = points.clone().next() else {
-        return none;
-    };
+/// said). `None` where no sphere fits well (a flat, cylindrical or degenerate patch: its
+/// shell is not thin against `thickness`, the slab's): there the boxes stand.
+fn fit_ball(points: impl Iterator<Item = Vector> + Clone, thickness: f64) -> Option<(Vector, f64)> {
+    let first = points.clone().next()?;
     // |q|^2 = 2 c . q + k, linear in (c, k), with q about the first point for conditioning.
     let mut normal = nalgebra::Matrix4::<f64>::zeros();
     let mut rhs = nalgebra::Vector4::<f64>::zeros();
@@ -423,9 +424,7 @@ fn fit_ball(points: impl Iterator<Item = Vector> + Clone, thickness: f64) -> (Ve
         normal += row * row.transpose();
         rhs += row * q.length_squared();
     }
-    let Some(x) = normal.cholesky().map(|c| c.solve(&rhs)) else {
-        return none;
-    };
+    let x = normal.cholesky()?.solve(&rhs);
     let centre = first + Vector::new(x[0], x[1], x[2]);
     let (mut inner, mut radius) = (f64::INFINITY, 0.0f64);
     for p in points {
@@ -437,10 +436,10 @@ fn fit_ball(points: impl Iterator<Item = Vector> + Clone, thickness: f64) -> (Ve
         && radius <= MAX_BALL_RADIUS
         && radius - inner <= BALL_SHELL * thickness)
     {
-        return none;
+        return None;
     }
     // Round-off in the distances (about 1e-16 of them) is far below this margin.
-    (centre, radius * (1.0 + 1e-9) + 1e-12)
+    Some((centre, radius * (1.0 + 1e-9) + 1e-12))
 }
 
 #[cfg(test)]
@@ -573,25 +572,21 @@ mod tests {
         let tree = SurfaceTree::new(&tris);
         let (mut small, mut fitted) = (0, 0);
         for (node, corners) in nodes_with_corners(&tree, &tris) {
-            if node.ball_radius.is_finite() {
+            if let Some(cap) = &node.cap {
                 for v in &corners {
-                    assert!((*v - node.ball_centre).length() <= node.ball_radius);
+                    assert!((*v - cap.centre).length() <= cap.radius);
                 }
             }
             let count = corners.len() / 3;
             if count < BALL_MIN_TRIANGLES {
-                assert!(node.ball_radius.is_infinite());
+                assert!(node.cap.is_none());
             } else if count <= 64 {
                 small += 1;
-                if node.ball_radius.is_finite() {
+                if let Some(cap) = &node.cap {
                     fitted += 1;
                     // The ball is the sphere itself.
-                    assert!(node.ball_centre.length() < 1e-6, "{:?}", node.ball_centre);
-                    assert!(
-                        (node.ball_radius - 0.04).abs() < 1e-6,
-                        "{}",
-                        node.ball_radius
-                    );
+                    assert!(cap.centre.length() < 1e-6, "{:?}", cap.centre);
+                    assert!((cap.radius - 0.04).abs() < 1e-6, "{}", cap.radius);
                 }
             }
         }
@@ -603,9 +598,9 @@ mod tests {
         let tris = soup(500);
         let tree = SurfaceTree::new(&tris);
         for (node, corners) in nodes_with_corners(&tree, &tris) {
-            if node.ball_radius.is_finite() {
+            if let Some(cap) = &node.cap {
                 for v in &corners {
-                    assert!((*v - node.ball_centre).length() <= node.ball_radius);
+                    assert!((*v - cap.centre).length() <= cap.radius);
                 }
             }
         }
@@ -629,7 +624,7 @@ mod tests {
                     let Some(u) = Vector::new(next(), next(), next()).try_normalize() else {
                         continue;
                     };
-                    let Some((lo, hi)) = node.cap(u, node.axes[0].dot(u)) else {
+                    let Some((lo, hi)) = node.cap.map(|c| c.project(u, node.axes[0].dot(u))) else {
                         continue;
                     };
                     checked += 1;
@@ -656,7 +651,7 @@ mod tests {
             }
         }
         let tree = SurfaceTree::new(&flat);
-        assert!(tree.nodes.iter().all(|n| n.ball_radius.is_infinite()));
+        assert!(tree.nodes.iter().all(|n| n.cap.is_none()));
         let mut side = Vec::new();
         for i in 0..60 {
             for j in 0..25 {
@@ -671,10 +666,10 @@ mod tests {
         let tree = SurfaceTree::new(&side);
         let mut kept = 0;
         for (node, corners) in nodes_with_corners(&tree, &side) {
-            if node.ball_radius.is_finite() {
+            if let Some(cap) = &node.cap {
                 kept += 1;
                 for v in &corners {
-                    assert!((*v - node.ball_centre).length() <= node.ball_radius);
+                    assert!((*v - cap.centre).length() <= cap.radius);
                 }
             }
         }
