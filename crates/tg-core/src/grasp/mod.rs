@@ -35,13 +35,17 @@
 //!    nearer-first search of the object's surface tree (boxes plus normal slabs, see
 //!    `tree`), started from the pair's last closest triangle (for boxes and hulls a GJK
 //!    on their vertices in the object frame, `gjk`, about a third cheaper than parry's
-//!    through a pose and a virtual support map; parry's for round shapes); they are exact up to the
-//!    contact threshold, and beyond it the search prunes at 80% of the excess over the
-//!    target gap (up to 2 mm) or half the distance (beyond), returning the smaller of
-//!    the best distance found and the smallest bound it pruned at (at least that level,
-//!    usually near the distance), which only shortens the steps away from contact. A
-//!    pair closer than half the contact threshold is a contact unless the link is
-//!    clearly moving away from it (GraspIt!'s `contactsPreventMotion`).
+//!    through a pose and a virtual support map; parry's for round shapes). Up to the
+//!    contact threshold the search prunes at the best distance less the target gap (a
+//!    quarter of the threshold), beyond it at 80% of the excess over the target gap (up
+//!    to 2 mm) or half the distance (beyond), returning the smaller of the best distance
+//!    found and the smallest bound it pruned at (at least that level, usually near the
+//!    distance), which only shortens the steps. A pair whose bound is under half the
+//!    contact threshold is a contact unless the link is clearly moving away from it
+//!    (GraspIt!'s `contactsPreventMotion`): its distance is then under three quarters
+//!    of the threshold, so the contacts phase finds it. (Searching exactly there opened
+//!    five times the nodes: a flat face almost tangent to a fine mesh has many triangles
+//!    within a few hundredths of a millimetre of the closest.)
 //!    Stop rules (sheet 1.5): a contact on a link stops the moving joints from the palm to
 //!    that link. With a breakaway DoF only those joints stop and the DoF's other joints
 //!    keep closing (a Barrett proximal contact lets the distal joint wrap on); without
@@ -1216,11 +1220,11 @@ impl<'a> CloseState<'a> {
         v
     }
 
-    /// The smallest distance between the pair's shapes (a lower bound, exact up to the
-    /// contact threshold for object pairs (see [`Self::exactness`]), exact for link pairs
-    /// up to [`FAR_LINK_GAP`] (their bounding boxes' gap beyond), or `cap` if it is at
-    /// least that), the witness shape indices, and for an object pair
-    /// the closest points (object, link) and triangle when known.
+    /// The smallest distance between the pair's shapes (a lower bound, within the target
+    /// gap up to the contact threshold for object pairs (see [`Self::exactness`]), exact
+    /// for link pairs up to [`FAR_LINK_GAP`] (their bounding boxes' gap beyond), or `cap`
+    /// if it is at least that), the witness shape indices, and for an object pair the
+    /// closest points (object, link) and triangle when known.
     fn distance(
         &self,
         p: &Pair,
@@ -1276,13 +1280,13 @@ impl<'a> CloseState<'a> {
         })
     }
 
-    /// How exact object distances must be: exact up to the contact threshold (twice the
-    /// stop gap, so every contact decision sees exact values), a fixed fraction of the
-    /// excess over the target gap beyond.
+    /// How exact object distances must be: within the target gap up to the contact
+    /// threshold (twice the stop gap, so a pair stopped as a contact is within the
+    /// threshold), a fixed fraction of the excess over the target gap beyond.
     fn exactness(&self) -> parry::Exactness {
         let tau = self.sim.config.contact_threshold;
         parry::Exactness {
-            exact_below: tau,
+            contact_below: tau,
             target: 0.25 * tau,
         }
     }

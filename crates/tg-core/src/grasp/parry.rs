@@ -900,7 +900,7 @@ const RELAX: f64 = 2.0;
 /// Above this distance (m) [`distance_to_object`] is only within a factor [`RELAX`].
 const RELAXED_ABOVE: f64 = 2e-3;
 
-/// Between [`Exactness::exact_below`] and [`RELAXED_ABOVE`], [`distance_to_object`]
+/// Between [`Exactness::contact_below`] and [`RELAXED_ABOVE`], [`distance_to_object`]
 /// returns at least this fraction of the distance's excess over [`Exactness::target`].
 const NEAR_FRACTION: f64 = 0.8;
 
@@ -910,8 +910,8 @@ pub(super) type Closest = (Point3<f64>, Point3<f64>);
 /// A lower bound on the distance between a link shape and the object (0 when they touch
 /// or overlap), capped at `cap` (`cap` itself when nothing is nearer), with the closest
 /// points and the closest triangle when they were found. How close the bound is to the
-/// distance is `exactness` (exact near contact, relaxed away from it), which is all
-/// conservative advancement needs and lets the search prune most of the mesh.
+/// distance is `exactness` (within the target gap near contact, relaxed away from it),
+/// which is all conservative advancement needs and lets the search prune most of the mesh.
 ///
 /// The object's surface tree is searched nearer child first; a subtree (or triangle) is
 /// pruned when a separating-axis bound reaches the level [`Exactness::floor`] of the best
@@ -1039,15 +1039,16 @@ pub(super) fn distance_to_object(
     })
 }
 
-/// How exact [`distance_to_object`] must be: exact up to `exact_below` (where the caller
-/// decides contacts); above it, at least a fraction [`NEAR_FRACTION`] of the excess over
-/// `target` (the caller's conservative-advancement target gap, so each of its steps
-/// keeps that fraction of its exact length); above [`RELAXED_ABOVE`], half the distance.
+/// How exact [`distance_to_object`] must be: within `target` (the caller's
+/// conservative-advancement target gap) up to `contact_below` (where the caller decides
+/// contacts); above it, at least a fraction [`NEAR_FRACTION`] of the excess over `target`
+/// (so each step keeps that fraction of its exact length) and at least `contact_below`;
+/// above [`RELAXED_ABOVE`], half the distance.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Exactness {
-    /// Distances up to this are exact (m).
-    pub exact_below: f64,
-    /// The caller's target gap (m), below `exact_below`.
+    /// Distances up to this are within `target` (m).
+    pub contact_below: f64,
+    /// The caller's target gap (m), below `contact_below`.
     pub target: f64,
 }
 
@@ -1056,11 +1057,11 @@ impl Exactness {
     /// and at most `best`); subtrees whose bound reaches it are pruned, so away from
     /// contact a search stops at the first near-best triangle.
     fn floor(&self, best: f64) -> f64 {
-        let relaxed_above = RELAXED_ABOVE.max(self.exact_below);
-        if best <= self.exact_below {
-            best
+        let relaxed_above = RELAXED_ABOVE.max(self.contact_below);
+        if best <= self.contact_below {
+            (best - self.target).max(0.0)
         } else if best <= relaxed_above {
-            (self.target + NEAR_FRACTION * (best - self.target)).max(self.exact_below)
+            (self.target + NEAR_FRACTION * (best - self.target)).max(self.contact_below)
         } else {
             (best / RELAX).max(relaxed_above)
         }
