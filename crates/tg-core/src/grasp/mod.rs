@@ -72,14 +72,16 @@
 //! parry workspaces): the same inputs give bit-identical outcomes.
 //!
 //! Performance (bench `grasp` and example `grasp_timing`, one core; a Barrett grasp on
-//! the 10k-triangle sphere, measured with throwaway timers): the approach is about a
-//! tenth, the contacts a fifth, and the closing phase the rest, of which the object
-//! distances are most (about 87 per grasp: 55 farther than 2 mm at about 2 us each, where
-//! a finger sweeping past the object shortens its distance slowly against its speed
-//! bound; 23 between 0.2 and 2 mm at about 8 us and 9 nearer at about 13 us, where a flat
-//! link face almost tangent to a finely tessellated surface leaves many near-best
-//! triangles per query) and the link pairs' box gaps (about 137 evaluations, nearly all
-//! far apart). The surface tree's slabs, the warm start, the hint axis updated by each
+//! the 10k-triangle sphere, measured with throwaway timers on a machine where its median
+//! is about 730 us): the approach is about a tenth, the contacts a quarter, and the
+//! closing phase the rest, of which the object distances are most (about 67 per grasp:
+//! 44 farther than 2 mm at about 3 us each, where a finger sweeping past the object
+//! shortens its distance slowly against its speed bound; 16 between 0.2 and 2 mm at
+//! about 8 us, where a flat link face almost tangent to a finely tessellated surface
+//! leaves many near-best triangles per query, with about 5 GJK calls of which 3 find
+//! nothing better; 7 nearer at about 5 us), then the link pairs (about 141 evaluations,
+//! nearly all far apart) and each evaluation's poses and speed bounds (about a fifth of
+//! the closing phase). The surface tree's slabs, the warm start, the hint axis updated by each
 //! better triangle and the relaxed bounds keep the searches short.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
@@ -106,6 +108,12 @@
 //! has to open the whole patch under the link. Padding the tree nodes by 55% changed
 //! nothing (the node bounds are not memory-bound), and the relaxation constants sit on a
 //! plateau (`RELAX` 1.25 to 3, `NEAR_FRACTION` 0.6 to 0.9 in `parry`: within noise).
+//! Within noise too (about 3% or less, each way): a triangle's separating-axis bound
+//! standing in for its distance beyond 4 mm (no GJK far away, but looser steps), a
+//! link's speed bound reused while its growth term stays within 5-20% of it (half the
+//! bound computations, 5% more evaluations), the contact search's GJK started from the
+//! closing phase's separating direction, and at 0.2 to 0.3 mm pruning at the best less
+//! the target gap instead of at the threshold.
 
 pub mod friction;
 mod gjk;

@@ -797,11 +797,19 @@ fn rotational_sweep_agrees_with_parry_nonlinear_cast() {
     .unwrap()
     .expect("parry finds the impact");
     let theirs = hit.time_of_impact;
-    // We stop 0.05..0.1 mm short; the finger's far end is at most ~60 mm from the hinge,
-    // the near obstacle point at least ~20 mm, so the angles differ by < 0.1 mm / 20 mm.
+    // A contact stops the finger once its distance bound is under half the threshold,
+    // and below the threshold the bound is within a quarter of it: the finger stands
+    // 0.05..0.15 mm short.
+    let gap = on_link(&out, 1)
+        .iter()
+        .map(|c| c.separation)
+        .fold(f64::INFINITY, f64::min);
+    assert!((0.0..=0.75 * TAU).contains(&gap), "{gap}");
+    // The finger's far end is at most ~60 mm from the hinge, the near obstacle point at
+    // least ~20 mm, so the angles differ by < 0.15 mm / 20 mm.
     assert!(ours <= theirs + 1e-9, "ours {ours} passed parry's {theirs}");
     assert!(
-        theirs - ours < 0.1 * MM / (20.0 * MM),
+        theirs - ours < 0.15 * MM / (20.0 * MM),
         "ours {ours}, parry {theirs}"
     );
 }
