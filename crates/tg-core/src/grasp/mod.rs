@@ -81,8 +81,8 @@
 //! leaves many near-best triangles per query, with about 5 GJK calls of which 3 find
 //! nothing better; 7 nearer at about 5 us), then the link pairs (about 141 evaluations,
 //! nearly all far apart) and each evaluation's poses and speed bounds (about a fifth of
-//! the closing phase). The surface tree's slabs, the warm start, the hint axis updated by each
-//! better triangle and the relaxed bounds keep the searches short.
+//! the closing phase). The surface tree's slabs, the warm start, the hint axis updated by
+//! each better triangle and the relaxed bounds keep the searches short.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own
