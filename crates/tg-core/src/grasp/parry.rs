@@ -741,12 +741,12 @@ impl<'a> Extents<'a> {
 
     /// A lower bound on the distance to the triangles of a tree node (0 if none found),
     /// stopping once the bound reaches `enough`: the world axes; the shape's own axes and
-    /// the hint against the tightest of the node's axis-aligned and oriented boxes and its
-    /// cap where it keeps one; the
-    /// node's slab normal (with the shape's bounding box, then exactly). Most nodes a
-    /// search meets are not pruned and pay for every test, so the order is by how often
-    /// a test prunes (measured on the grasp bench: the world axes and the link's own axes
-    /// prune nearly all; the node's two in-plane box axes almost never, and are left out).
+    /// the hint against the tightest of the node's axis-aligned box, oriented box and cap
+    /// (where it keeps one); the node's slab normal (with the shape's bounding box, then
+    /// exactly). Most nodes a search meets are not pruned and pay for every test, so the
+    /// order is by how often a test prunes (measured on the grasp bench: the world axes
+    /// and the link's own axes prune nearly all; the node's two in-plane box axes almost
+    /// never, and are left out).
     fn gap_to_node(&self, node: &Node, support: &dyn SupportMap, pose: &Pose, enough: f64) -> f64 {
         let mut gap = 0.0f64;
         for k in 0..3 {
@@ -1046,7 +1046,7 @@ pub(super) fn distance_to_object(
 /// above [`RELAXED_ABOVE`], half the distance.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Exactness {
-    /// Distances up to this are within `target` (m).
+    /// Up to this distance (m) the bound is within `target` of the distance.
     pub contact_below: f64,
     /// The caller's target gap (m), below `contact_below`.
     pub target: f64,

@@ -11,8 +11,9 @@
 //! face over a patch beside its contact) the slab's box corners still stand out by the
 //! sagitta; on a doubly curved patch a ball fitted to it, cut by the slab's lower side
 //! (a cap over the patch), follows the dome there, so such nodes of 16 or more triangles
-//! also keep one (on the bench's sphere it cuts the node bounds per grasp from about
-//! 3,670 to 1,520; on cylinders and flat parts no ball fits and the boxes stand).
+//! also keep one (on the bench's sphere, with exact searches near contact, it cut the
+//! node bounds per grasp from about 3,670 to 1,520; on cylinders and flat parts no ball
+//! fits and the boxes stand).
 
 use parry3d_f64::math::Vector;
 
