@@ -432,15 +432,18 @@ pub(super) fn cast_linear(
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let vertices = posed.polytope();
+    let sweep = Sweep::new(&extents, vel, gap);
     let best = mesh.bvh().find_best(
         max_travel,
-        |node: &BvhNode, _| extents.entry_time_box(node.mins(), node.maxs(), vel, gap),
+        |node: &BvhNode, best| sweep.entry_time_box(node.mins(), node.maxs(), best),
         |id, best| {
             if id >= n {
                 return None;
             }
             let t = mesh.triangle(id);
-            if extents.entry_time_triangle(&t, object.plane(id), support, &pose, vel, gap) >= best {
+            if sweep.entry_time_triangle(&extents, &t, object.plane(id), support, &pose, vel)
+                >= best
+            {
                 return None;
             }
             if let Some(v) = vertices {
@@ -553,17 +556,23 @@ impl Posed {
 }
 
 /// The time window `(enter, leave)` in which an interval `[lo, hi]` moving at `v` per
-/// unit time overlaps the static `[b_lo, b_hi]`.
-fn slab_window(lo: f64, hi: f64, v: f64, b_lo: f64, b_hi: f64) -> (f64, f64) {
+/// unit time overlaps the static `[b_lo, b_hi]`; `inv` is `1 / v` (any value where `v`
+/// is 0), so that a cast's search, whose speeds are fixed, multiplies instead of dividing.
+fn slab_window(lo: f64, hi: f64, v: f64, inv: f64, b_lo: f64, b_hi: f64) -> (f64, f64) {
     if v > 0.0 {
-        ((b_lo - hi) / v, (b_hi - lo) / v)
+        ((b_lo - hi) * inv, (b_hi - lo) * inv)
     } else if v < 0.0 {
-        ((b_hi - lo) / v, (b_lo - hi) / v)
+        ((b_hi - lo) * inv, (b_lo - hi) * inv)
     } else if lo <= b_hi && hi >= b_lo {
         (f64::NEG_INFINITY, f64::INFINITY)
     } else {
         (f64::INFINITY, f64::NEG_INFINITY)
     }
+}
+
+/// `1 / v`, or 0 where `v` is 0 (see [`slab_window`]).
+fn reciprocal(v: f64) -> f64 {
+    if v == 0.0 { 0.0 } else { 1.0 / v }
 }
 
 /// Combines slab windows into the earliest possible time of contact (`f64::MAX`: never).
@@ -796,54 +805,6 @@ impl<'a> Extents<'a> {
         )
     }
 
-    /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the box.
-    fn entry_time_box(&self, mins: Vector, maxs: Vector, vel: Vector, gap: f64) -> f64 {
-        let c = (mins + maxs) * 0.5;
-        let h = (maxs - mins) * 0.5;
-        entry_time((0..self.count).map(|k| {
-            let u = self.axes[k];
-            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
-            let mid = c.dot(u);
-            slab_window(
-                self.lo[k] - gap,
-                self.hi[k] + gap,
-                vel.dot(u),
-                mid - reach,
-                mid + reach,
-            )
-        }))
-    }
-
-    /// A lower bound on when the shape, moving at `vel`, comes within `gap` of the
-    /// triangle; its normal is one more axis.
-    fn entry_time_triangle(
-        &self,
-        t: &Triangle,
-        plane: Option<(Vector, f64)>,
-        support: &dyn SupportMap,
-        pose: &Pose,
-        vel: Vector,
-        gap: f64,
-    ) -> f64 {
-        let project = |u: Vector| {
-            let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
-            (below(below(pa, pb), pc), above(above(pa, pb), pc))
-        };
-        let normal = plane.map(|(n, offset)| {
-            let (lo, hi) = self.project(support, pose, n);
-            slab_window(lo - gap, hi + gap, vel.dot(n), offset, offset)
-        });
-        entry_time(
-            (0..self.count)
-                .map(|k| {
-                    let u = self.axes[k];
-                    let (b_lo, b_hi) = project(u);
-                    slab_window(self.lo[k] - gap, self.hi[k] + gap, vel.dot(u), b_lo, b_hi)
-                })
-                .chain(normal),
-        )
-    }
-
     /// A lower bound on the distance from the shape (`support` at `pose`) to the
     /// triangle (0 if none found); the triangle's normal is one more axis.
     /// It stops as soon as the bound reaches `enough` (the caller prunes from there on).
@@ -878,6 +839,105 @@ impl<'a> Extents<'a> {
             }
         }
         gap
+    }
+}
+
+/// A linear cast's slab bounds, fixed for its whole search: per separating axis of the
+/// shape's [`Extents`], the shape's interval grown by the target gap and its speed along
+/// the axis with the reciprocal, so that each window costs two products, not two
+/// divisions.
+struct Sweep {
+    axes: [Vector; 7],
+    lo: [f64; 7],
+    hi: [f64; 7],
+    speed: [f64; 7],
+    inverse: [f64; 7],
+    count: usize,
+    gap: f64,
+}
+
+impl Sweep {
+    /// The sweep of the shape of `extents` at `vel` (object frame) with target `gap`.
+    fn new(extents: &Extents<'_>, vel: Vector, gap: f64) -> Self {
+        let count = extents.count.min(7);
+        let speed: [f64; 7] = std::array::from_fn(|k| vel.dot(extents.axes[k]));
+        Self {
+            axes: extents.axes,
+            lo: std::array::from_fn(|k| extents.lo[k] - gap),
+            hi: std::array::from_fn(|k| extents.hi[k] + gap),
+            speed,
+            inverse: speed.map(reciprocal),
+            count,
+            gap,
+        }
+    }
+
+    /// The time window `(enter, leave)` in which the shape's interval along axis `k`
+    /// overlaps the static `[b_lo, b_hi]`.
+    fn window(&self, k: usize, b_lo: f64, b_hi: f64) -> (f64, f64) {
+        let (lo, hi, v, inv) = (self.lo[k], self.hi[k], self.speed[k], self.inverse[k]);
+        slab_window(lo, hi, v, inv, b_lo, b_hi)
+    }
+
+    /// A lower bound on when the shape comes within the gap of the box `[mins, maxs]`
+    /// (`f64::MAX`: never), or any value of at least `best` once it is clear the box
+    /// cannot beat it. The world axes, first, take the box's own bounds.
+    fn entry_time_box(&self, mins: Vector, maxs: Vector, best: f64) -> f64 {
+        let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+        for k in 0..3.min(self.count) {
+            let (a, b) = self.window(k, mins[k], maxs[k]);
+            enter = above(enter, a);
+            leave = below(leave, b);
+        }
+        if enter > leave || enter.is_nan() {
+            return f64::MAX;
+        }
+        if enter >= best {
+            return enter;
+        }
+        let c = (mins + maxs) * 0.5;
+        let h = (maxs - mins) * 0.5;
+        for k in 3..self.count {
+            let u = self.axes[k];
+            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
+            let mid = c.dot(u);
+            let (a, b) = self.window(k, mid - reach, mid + reach);
+            enter = above(enter, a);
+            leave = below(leave, b);
+        }
+        if enter <= leave && !enter.is_nan() {
+            enter
+        } else {
+            f64::MAX
+        }
+    }
+
+    /// A lower bound on when the shape comes within the gap of the triangle; its normal
+    /// (the shape's extent along it from `extents`) is one more axis.
+    fn entry_time_triangle(
+        &self,
+        extents: &Extents<'_>,
+        t: &Triangle,
+        plane: Option<(Vector, f64)>,
+        support: &dyn SupportMap,
+        pose: &Pose,
+        vel: Vector,
+    ) -> f64 {
+        let gap = self.gap;
+        let normal = plane.map(|(n, offset)| {
+            let (lo, hi) = extents.project(support, pose, n);
+            let v = vel.dot(n);
+            slab_window(lo - gap, hi + gap, v, reciprocal(v), offset, offset)
+        });
+        entry_time(
+            (0..self.count)
+                .map(|k| {
+                    let u = self.axes[k];
+                    let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
+                    self.window(k, below(below(pa, pb), pc), above(above(pa, pb), pc))
+                })
+                .chain(normal),
+        )
     }
 }
 
