@@ -391,8 +391,8 @@ pub struct GraspSim {
     levers: Vec<Vec<(usize, f64)>>,
     /// Link pairs whose collisions the hand enables, both with shapes.
     self_pairs: Vec<(usize, usize)>,
-    /// Per link, per joint: whether the joint is on the link's path from the palm.
-    paths: Vec<Vec<bool>>,
+    /// Per link, the joints on its path from the palm, palm first.
+    chains: Vec<Vec<usize>>,
     /// Per link, its own revolute joint (the one it hangs from), see [`OwnHinge`].
     own: Vec<Option<OwnHinge>>,
 }
@@ -471,16 +471,8 @@ impl GraspSim {
             .into_iter()
             .filter(|&(a, b)| has_shapes(a) && has_shapes(b))
             .collect();
-        let paths = (0..hand.links().len())
-            .map(|l| {
-                let mut on = vec![false; hand.joints().len()];
-                for j in hand.joint_path(l) {
-                    if let Some(slot) = on.get_mut(j) {
-                        *slot = true;
-                    }
-                }
-                on
-            })
+        let chains = (0..hand.links().len())
+            .map(|l| hand.joint_path(l))
             .collect();
         let own = (0..hand.links().len())
             .map(|l| OwnHinge::of(&hand, l, shapes.get(l).map_or(&[][..], |s| s.as_slice())))
@@ -491,7 +483,7 @@ impl GraspSim {
             shapes,
             levers,
             self_pairs,
-            paths,
+            chains,
             own,
         })
     }
@@ -1144,59 +1136,85 @@ impl<'a> CloseState<'a> {
     }
 
     /// [`Self::poses`] into `poses`, of the links of `pair` and their ancestors only
-    /// (every link when `None`); the other entries are the palm pose. The poses computed
-    /// are the same bits. `poses` is a buffer the closing loop reuses, so an evaluation
-    /// allocates nothing.
+    /// (every link when `None`); the other entries keep whatever they held (the palm pose
+    /// in a fresh buffer), and nothing reads them: a pair's queries and speed bounds only
+    /// look at its links and their ancestors. The poses computed are the same bits.
+    /// `poses` is a buffer the closing loop reuses, so an evaluation allocates nothing.
     fn poses_of(&mut self, s: f64, pair: Option<&Pair>, poses: &mut Vec<Isometry3<f64>>) {
         let sim = self.sim;
-        let hand = &sim.hand;
-        let on_path = |l: usize, j: usize| {
-            sim.paths
-                .get(l)
-                .and_then(|p| p.get(j))
-                .copied()
-                .unwrap_or(false)
-        };
-        // Link poses relative to the palm (a reused buffer) and in the object frame; a
-        // link's parent comes before it in joint order, so one pass fills both.
+        let n = sim.hand.links().len();
+        // Link poses relative to the palm (a reused buffer) and in the object frame; along
+        // a path from the palm each joint's parent is placed before it.
         let mut rel = std::mem::take(&mut self.rel);
-        rel.clear();
-        rel.resize(hand.links().len(), Isometry3::identity());
-        poses.clear();
-        poses.resize(hand.links().len(), self.palm);
-        for (j, joint) in hand.joints().iter().enumerate() {
-            if let Some(p) = pair
-                && !on_path(p.a, j)
-                && !p.b.is_some_and(|b| on_path(b, j))
-            {
-                continue;
-            }
-            let value = match joint.kind {
-                JointKind::Fixed => 0.0,
-                _ => joint.clamp(self.joint_value(j, s)),
-            };
-            let tf = match self.joint_tf.get(j).copied().flatten() {
-                Some((v, t)) if v.to_bits() == value.to_bits() => t,
-                _ => {
-                    let t = joint.transform(value);
-                    if let Some(slot) = self.joint_tf.get_mut(j) {
-                        *slot = Some((value, t));
-                    }
-                    t
+        if rel.len() != n {
+            rel.clear();
+            rel.resize(n, Isometry3::identity());
+        }
+        if poses.len() != n {
+            poses.clear();
+            poses.resize(n, self.palm);
+        }
+        match pair {
+            None => {
+                for j in 0..sim.hand.joints().len() {
+                    self.place(j, s, &mut rel, poses);
                 }
-            };
-            let parent = rel
-                .get(joint.parent)
-                .copied()
-                .unwrap_or_else(Isometry3::identity);
-            if let Some(child) = rel.get_mut(joint.child) {
-                *child = parent * tf;
-                if let Some(pose) = poses.get_mut(joint.child) {
-                    *pose = self.palm * *child;
+            }
+            Some(p) => {
+                let chain = |l: usize| sim.chains.get(l).map_or(&[][..], |c| c.as_slice());
+                let first = chain(p.a);
+                for &j in first {
+                    self.place(j, s, &mut rel, poses);
+                }
+                if let Some(b) = p.b {
+                    for &j in chain(b) {
+                        if !first.contains(&j) {
+                            self.place(j, s, &mut rel, poses);
+                        }
+                    }
                 }
             }
         }
         self.rel = rel;
+    }
+
+    /// Places joint `j`'s child link at time `s` from its parent's entry in `rel` (poses
+    /// relative to the palm) into `rel` and `poses` (object frame), with the joint's
+    /// transform kept while its value is unchanged.
+    fn place(
+        &mut self,
+        j: usize,
+        s: f64,
+        rel: &mut [Isometry3<f64>],
+        poses: &mut [Isometry3<f64>],
+    ) {
+        let Some(joint) = self.sim.hand.joints().get(j) else {
+            return;
+        };
+        let value = match joint.kind {
+            JointKind::Fixed => 0.0,
+            _ => joint.clamp(self.joint_value(j, s)),
+        };
+        let tf = match self.joint_tf.get(j).copied().flatten() {
+            Some((v, t)) if v.to_bits() == value.to_bits() => t,
+            _ => {
+                let t = joint.transform(value);
+                if let Some(slot) = self.joint_tf.get_mut(j) {
+                    *slot = Some((value, t));
+                }
+                t
+            }
+        };
+        let parent = rel
+            .get(joint.parent)
+            .copied()
+            .unwrap_or_else(Isometry3::identity);
+        if let Some(child) = rel.get_mut(joint.child) {
+            *child = parent * tf;
+            if let Some(pose) = poses.get_mut(joint.child) {
+                *pose = self.palm * *child;
+            }
+        }
     }
 
     /// The velocity (per unit time) of the point `p` carried by link `l`.
@@ -1547,7 +1565,13 @@ impl<'a> CloseState<'a> {
             };
             match step {
                 Some(step) if speed > 0.0 => {
-                    let (speed, dt) = self.pair_step(&p, &poses, speed, step);
+                    let (speed, dt) = if p.b.is_some() && d > FAR_LINK_GAP {
+                        // Link pairs are cheap to query and mostly far apart: the
+                        // configuration's bound would cost more than its longer step saves.
+                        (speed, step / speed)
+                    } else {
+                        self.pair_step(&p, &poses, speed, step)
+                    };
                     if let Some(slot) = self.pairs.get_mut(k) {
                         *slot = Pair {
                             s,
