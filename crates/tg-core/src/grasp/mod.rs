@@ -895,10 +895,27 @@ struct CloseState<'a> {
     /// Joints held at a value by a contact or the DoF's end.
     frozen: Vec<Option<f64>>,
     pairs: Vec<Pair>,
-    /// Per joint, the last value it was evaluated at and its transform there.
-    joint_tf: Vec<Option<(f64, Isometry3<f64>)>>,
-    /// [`Self::poses_of`]'s buffer of link poses relative to the palm.
+    /// The link poses of the latest placements, see [`Self::poses_of`].
+    kin: Placed,
+}
+
+/// Link poses as [`CloseState::poses_of`] last placed them, with what each placement
+/// depended on, so a link whose joint value and parent pose are unchanged (a held
+/// posture DoF, a stopped finger) is not placed again.
+#[derive(Debug, Clone)]
+struct Placed {
+    /// Per link, its pose relative to the palm.
     rel: Vec<Isometry3<f64>>,
+    /// Per link, its pose in the object frame.
+    world: Vec<Isometry3<f64>>,
+    /// Per link, the placement its pose comes from (0: never placed, as the palm).
+    stamp: Vec<u64>,
+    /// Per joint, the joint value (bits) and parent stamp of its child's last placement.
+    from: Vec<Option<(u64, u64)>>,
+    /// Per joint, the last value it was evaluated at and its transform there.
+    tf: Vec<Option<(f64, Isometry3<f64>)>>,
+    /// The last stamp handed out.
+    clock: u64,
 }
 
 impl<'a> CloseState<'a> {
@@ -937,8 +954,14 @@ impl<'a> CloseState<'a> {
             stop,
             frozen: vec![None; joints.len()],
             pairs: Vec::new(),
-            joint_tf: vec![None; joints.len()],
-            rel: Vec::new(),
+            kin: Placed {
+                rel: vec![Isometry3::identity(); hand.links().len()],
+                world: vec![palm; hand.links().len()],
+                stamp: vec![0; hand.links().len()],
+                from: vec![None; joints.len()],
+                tf: vec![None; joints.len()],
+                clock: 0,
+            },
         }
     }
 
@@ -1130,64 +1153,44 @@ impl<'a> CloseState<'a> {
     /// each joint's transform kept while its value is unchanged (held posture DoFs and
     /// stopped joints cost nothing).
     fn poses(&mut self, s: f64) -> Vec<Isometry3<f64>> {
-        let mut poses = Vec::new();
-        self.poses_of(s, None, &mut poses);
-        poses
+        self.poses_of(s, None);
+        self.kin.world.clone()
     }
 
-    /// [`Self::poses`] into `poses`, of the links of `pair` and their ancestors only
-    /// (every link when `None`); the other entries keep whatever they held (the palm pose
-    /// in a fresh buffer), and nothing reads them: a pair's queries and speed bounds only
-    /// look at its links and their ancestors. The poses computed are the same bits.
-    /// `poses` is a buffer the closing loop reuses, so an evaluation allocates nothing.
-    fn poses_of(&mut self, s: f64, pair: Option<&Pair>, poses: &mut Vec<Isometry3<f64>>) {
+    /// [`Self::poses`] into `self.kin.world`, of the links of `pair` and their ancestors
+    /// only (every link when `None`); the other entries keep earlier times' poses, and
+    /// nothing reads them: a pair's queries and speed bounds only look at its links and
+    /// their ancestors. The poses computed are the same bits, and a link is placed again
+    /// only when its joint value or its parent's pose changed.
+    fn poses_of(&mut self, s: f64, pair: Option<&Pair>) {
         let sim = self.sim;
-        let n = sim.hand.links().len();
-        // Link poses relative to the palm (a reused buffer) and in the object frame; along
-        // a path from the palm each joint's parent is placed before it.
-        let mut rel = std::mem::take(&mut self.rel);
-        if rel.len() != n {
-            rel.clear();
-            rel.resize(n, Isometry3::identity());
-        }
-        if poses.len() != n {
-            poses.clear();
-            poses.resize(n, self.palm);
-        }
         match pair {
             None => {
                 for j in 0..sim.hand.joints().len() {
-                    self.place(j, s, &mut rel, poses);
+                    self.place(j, s);
                 }
             }
             Some(p) => {
                 let chain = |l: usize| sim.chains.get(l).map_or(&[][..], |c| c.as_slice());
+                // Along a path from the palm each joint's parent is placed before it.
                 let first = chain(p.a);
                 for &j in first {
-                    self.place(j, s, &mut rel, poses);
+                    self.place(j, s);
                 }
                 if let Some(b) = p.b {
                     for &j in chain(b) {
                         if !first.contains(&j) {
-                            self.place(j, s, &mut rel, poses);
+                            self.place(j, s);
                         }
                     }
                 }
             }
         }
-        self.rel = rel;
     }
 
-    /// Places joint `j`'s child link at time `s` from its parent's entry in `rel` (poses
-    /// relative to the palm) into `rel` and `poses` (object frame), with the joint's
-    /// transform kept while its value is unchanged.
-    fn place(
-        &mut self,
-        j: usize,
-        s: f64,
-        rel: &mut [Isometry3<f64>],
-        poses: &mut [Isometry3<f64>],
-    ) {
+    /// Places joint `j`'s child link at time `s` from its parent's pose, unless neither
+    /// the joint's value nor the parent's pose changed since the child's last placement.
+    fn place(&mut self, j: usize, s: f64) {
         let Some(joint) = self.sim.hand.joints().get(j) else {
             return;
         };
@@ -1195,25 +1198,39 @@ impl<'a> CloseState<'a> {
             JointKind::Fixed => 0.0,
             _ => joint.clamp(self.joint_value(j, s)),
         };
-        let tf = match self.joint_tf.get(j).copied().flatten() {
+        let kin = &mut self.kin;
+        let parent_stamp = kin.stamp.get(joint.parent).copied().unwrap_or(0);
+        let key = Some((value.to_bits(), parent_stamp));
+        if kin.from.get(j).copied().flatten() == key {
+            return;
+        }
+        let tf = match kin.tf.get(j).copied().flatten() {
             Some((v, t)) if v.to_bits() == value.to_bits() => t,
             _ => {
                 let t = joint.transform(value);
-                if let Some(slot) = self.joint_tf.get_mut(j) {
+                if let Some(slot) = kin.tf.get_mut(j) {
                     *slot = Some((value, t));
                 }
                 t
             }
         };
-        let parent = rel
+        let parent = kin
+            .rel
             .get(joint.parent)
             .copied()
             .unwrap_or_else(Isometry3::identity);
-        if let Some(child) = rel.get_mut(joint.child) {
+        kin.clock += 1;
+        if let Some(child) = kin.rel.get_mut(joint.child) {
             *child = parent * tf;
-            if let Some(pose) = poses.get_mut(joint.child) {
+            if let Some(pose) = kin.world.get_mut(joint.child) {
                 *pose = self.palm * *child;
             }
+        }
+        if let Some(stamp) = kin.stamp.get_mut(joint.child) {
+            *stamp = kin.clock;
+        }
+        if let Some(from) = kin.from.get_mut(j) {
+            *from = key;
         }
     }
 
@@ -1484,7 +1501,6 @@ impl<'a> CloseState<'a> {
         let tau = self.sim.config.contact_threshold;
         let (stop_gap, target) = (0.5 * tau, 0.25 * tau);
         let mut evaluations = 0usize;
-        let mut poses = Vec::with_capacity(self.sim.hand.links().len());
         loop {
             // The next DoF to reach its end, and the next pair due.
             let mut end: Option<(f64, usize)> = None;
@@ -1542,7 +1558,8 @@ impl<'a> CloseState<'a> {
             let Some(p) = self.pairs.get(k).copied() else {
                 return Ok(());
             };
-            self.poses_of(s, Some(&p), &mut poses);
+            self.poses_of(s, Some(&p));
+            let poses = &self.kin.world;
             let speed = self.pair_speed(&p);
             // Farther than the pair can travel before every DoF ends needs no exact value.
             let cap = speed * self.horizon(s) + 2.0 * tau;
@@ -1552,13 +1569,13 @@ impl<'a> CloseState<'a> {
                 shape_b: ib,
                 closest,
                 tri,
-            } = self.distance(&p, &poses, cap)?;
+            } = self.distance(&p, poses, cap)?;
             let hint = closest
                 .and_then(|(o, l)| (l - o).try_normalize(1e-12))
                 .or(p.hint);
             let step = if d > stop_gap {
                 Some(d - target)
-            } else if self.separating(&p, &poses, ia, ib, closest)? {
+            } else if self.separating(&p, poses, ia, ib, closest)? {
                 Some((d - target).max(0.5 * target))
             } else {
                 None
@@ -1570,7 +1587,7 @@ impl<'a> CloseState<'a> {
                         // configuration's bound would cost more than its longer step saves.
                         (speed, step / speed)
                     } else {
-                        self.pair_step(&p, &poses, speed, step)
+                        self.pair_step(&p, poses, speed, step)
                     };
                     if let Some(slot) = self.pairs.get_mut(k) {
                         *slot = Pair {

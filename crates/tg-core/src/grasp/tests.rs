@@ -988,6 +988,153 @@ fn start_in_collision_backs_off_or_gives_up() {
 }
 
 #[test]
+fn cached_link_placements_keep_the_bits_of_forward_kinematics() {
+    // The closing phase places only a pair's links and skips a link whose joint value
+    // and parent pose are unchanged; through stops and repeated times every link it
+    // places must still carry the bits of the hand's own forward kinematics.
+    let sim = barrett();
+    let object = GraspObject::new(&cuboid([-0.02; 3], [0.02; 3])).unwrap();
+    let hand = sim.hand();
+    let palm = Isometry3::new(
+        Vector3::new(0.01, -0.02, -0.15),
+        Vector3::new(0.2, -0.1, 0.4),
+    );
+    let dofs = [0.9, 0.0, 0.0, 0.0];
+    let joints = hand.joint_values(&dofs).unwrap();
+    let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
+    let link = |name: &str| hand.link_index(name).unwrap();
+    let pairs: Vec<(usize, Option<usize>)> = vec![
+        (link("f1_distal"), None),
+        (link("f1_proximal"), Some(link("f3_distal"))),
+        (link("f2_distal"), Some(link("f3_proximal"))),
+        (link("f3_distal"), Some(link("palm"))),
+        (link("f1_distal"), Some(link("f2_distal"))),
+    ];
+    let mut placed = 0;
+    for (step, s) in [0.0, 0.2, 0.2, 0.45, 0.7, 0.7, 1.1, 1.6, 2.5]
+        .into_iter()
+        .enumerate()
+    {
+        if step == 3 {
+            state.stop_link(link("f1_proximal"), s);
+        }
+        if step == 6 {
+            state.stop_link(link("f3_distal"), s);
+        }
+        let values: Vec<f64> = (0..joints.len()).map(|j| state.joint_value(j, s)).collect();
+        let expected = hand.forward_joints(&values).unwrap();
+        for &(a, b) in &pairs {
+            let pair = Pair {
+                a,
+                b,
+                s: 0.0,
+                d: 0.0,
+                speed: 0.0,
+                due: 0.0,
+                active: true,
+                hint: None,
+                tri: None,
+            };
+            state.poses_of(s, Some(&pair));
+            for l in std::iter::once(a).chain(b) {
+                for m in std::iter::once(l)
+                    .chain(hand.joint_path(l).iter().map(|&j| hand.joints()[j].child))
+                {
+                    let want = palm * expected[m].pose;
+                    let got = state.kin.world[m];
+                    let bits = |i: &Isometry3<f64>| {
+                        i.translation
+                            .vector
+                            .iter()
+                            .chain(i.rotation.coords.iter())
+                            .map(|x| x.to_bits())
+                            .collect::<Vec<_>>()
+                    };
+                    assert_eq!(bits(&got), bits(&want), "link {m} at s = {s} (step {step})");
+                    placed += 1;
+                }
+            }
+        }
+    }
+    assert!(placed > 100);
+    // The stopped proximal joint and the held spread were not placed every time.
+    assert!(state.kin.clock < 9 * 16, "{} placements", state.kin.clock);
+
+    // A link on a fixed joint keeps its joint value while its parent turns: it is
+    // placed again all the same.
+    let hand = Hand::from_toml_str(
+        r#"
+name = "hinged_tip"
+units = { length = "mm", angle = "deg" }
+[[dof]]
+name = "close"
+closing = "increase"
+[[link]]
+name = "palm"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [-20, -20, -10]
+max = [20, 20, 0]
+[[link]]
+name = "finger"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [0, -5, 0]
+max = [40, 5, 10]
+[[link]]
+name = "tip"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [0, -5, 0]
+max = [20, 5, 10]
+[[joint]]
+name = "hinge"
+type = "revolute"
+parent = "palm"
+child = "finger"
+origin = { xyz = [20, 0, 0], rpy = [0, 0, 0] }
+axis = [0, 1, 0]
+lower = 0
+upper = 90
+dof = "close"
+[[joint]]
+name = "weld"
+type = "fixed"
+parent = "finger"
+child = "tip"
+origin = { xyz = [40, 0, 0], rpy = [0, 30, 0] }
+"#,
+    )
+    .unwrap();
+    let sim = GraspSim::new(hand, GraspConfig::default()).unwrap();
+    let hand = sim.hand();
+    let dofs = [0.0];
+    let joints = hand.joint_values(&dofs).unwrap();
+    let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
+    let tip = hand.link_index("tip").unwrap();
+    for s in [0.0, 0.3, 0.9] {
+        let pair = Pair {
+            a: tip,
+            b: None,
+            s: 0.0,
+            d: 0.0,
+            speed: 0.0,
+            due: 0.0,
+            active: true,
+            hint: None,
+            tri: None,
+        };
+        state.poses_of(s, Some(&pair));
+        let values: Vec<f64> = (0..joints.len()).map(|j| state.joint_value(j, s)).collect();
+        let want = palm * hand.forward_joints(&values).unwrap()[tip].pose;
+        assert_eq!(state.kin.world[tip], want, "tip at s = {s}");
+    }
+}
+
+#[test]
 fn the_same_inputs_give_bit_identical_outcomes() {
     let mesh = uv_sphere([0.01, -0.005, 0.1], 0.04, 48, 24);
     let pose = Pose {
