@@ -1408,10 +1408,74 @@ impl<'a> CloseState<'a> {
             if self.distance(&pair, &poses, f64::INFINITY)?.d <= tau {
                 continue;
             }
+            if self.kept_apart(a, b, &poses, tau) {
+                continue;
+            }
             pairs.push(pair);
         }
         self.pairs = pairs;
         Ok(())
+    }
+
+    /// How link `l` can move from here on: `None` in general, `Some(None)` not at all,
+    /// `Some(Some(w))` only by turning about axes parallel to the unit `w` (object
+    /// frame), which keeps every point's coordinate along `w` (a Barrett finger closes in
+    /// its plane: its two flexion axes are parallel and the spread is held).
+    fn planar_axis(&self, l: usize, poses: &[Isometry3<f64>]) -> Option<Option<Vector3<f64>>> {
+        let hand = &self.sim.hand;
+        let mut axis: Option<Vector3<f64>> = None;
+        for &j in self.sim.chains.get(l)? {
+            if self.joint_rate(j) == 0.0 {
+                continue;
+            }
+            let joint = hand.joints().get(j)?;
+            if joint.kind != JointKind::Revolute {
+                return None;
+            }
+            let parent = poses.get(joint.parent)?;
+            let w = (parent * joint.origin).rotation * joint.axis.into_inner();
+            match axis {
+                None => axis = Some(w),
+                // Parallel axes (either sense) turn each other's axis into itself.
+                Some(u) if u.cross(&w).norm() <= 1e-12 => {}
+                Some(_) => return None,
+            }
+        }
+        Some(axis)
+    }
+
+    /// The interval of `x . w` over link `l`'s shapes at `poses` (bounding points and pads).
+    fn extent_along(&self, l: usize, poses: &[Isometry3<f64>], w: &Vector3<f64>) -> (f64, f64) {
+        let pose = poses.get(l).copied().unwrap_or_else(Isometry3::identity);
+        let shapes = self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice());
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (p, pad) in shapes.iter().flat_map(LinkShape::bounding_points) {
+            let h = (pose * p).coords.dot(w);
+            lo = lo.min(h - pad);
+            hi = hi.max(h + pad);
+        }
+        (lo, hi)
+    }
+
+    /// Whether links `a` and `b` stay farther apart than `tau` for the whole closing
+    /// phase, whatever stops: each is static or turns only about axes parallel to one
+    /// `w`, so both keep their extents along `w`, and those are more than `tau` apart.
+    fn kept_apart(&self, a: usize, b: usize, poses: &[Isometry3<f64>], tau: f64) -> bool {
+        let (Some(wa), Some(wb)) = (self.planar_axis(a, poses), self.planar_axis(b, poses)) else {
+            return false;
+        };
+        let w = match (wa, wb) {
+            (Some(u), None) | (None, Some(u)) => u,
+            (Some(u), Some(v)) if u.cross(&v).norm() <= 1e-12 => u,
+            _ => return false,
+        };
+        let Some(w) = w.try_normalize(1e-12) else {
+            return false;
+        };
+        let (a_lo, a_hi) = self.extent_along(a, poses, &w);
+        let (b_lo, b_hi) = self.extent_along(b, poses, &w);
+        // Round-off in the extents must not make the gap look wider than it is.
+        (b_lo - a_hi).max(a_lo - b_hi) > tau + 1e-9
     }
 
     /// After a stop at time `s`, tightens every pair's bound to the new (lower) speeds.

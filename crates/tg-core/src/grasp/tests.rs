@@ -1135,6 +1135,68 @@ origin = { xyz = [40, 0, 0], rpy = [0, 30, 0] }
 }
 
 #[test]
+fn link_pairs_kept_apart_by_their_planes_never_come_near() {
+    // A pair is dropped at the start of closing when both links keep their extents
+    // along one axis (static, or turning about parallel axes only) and those extents are
+    // more than the threshold apart; sampled along the whole close, such a pair must stay
+    // farther than the threshold, and the Barrett must have such pairs at some spreads.
+    let sim = barrett();
+    let object = GraspObject::new(&cuboid([-0.02; 3], [0.02; 3])).unwrap();
+    let hand = sim.hand();
+    let palm = Isometry3::new(Vector3::new(0.0, 0.0, -1.0), Vector3::zeros());
+    let mut dropped = 0;
+    for spread in [0.0, 0.3, 0.8, 1.5, 2.4, PI] {
+        let dofs = [spread, 0.0, 0.0, 0.0];
+        let joints = hand.joint_values(&dofs).unwrap();
+        let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
+        state.init_pairs().unwrap();
+        let kept: Vec<(usize, Option<usize>)> = state.pairs.iter().map(|p| (p.a, p.b)).collect();
+        let poses0 = state.poses(0.0);
+        for &(a, b) in &sim.self_pairs {
+            let pair = Pair {
+                a,
+                b: Some(b),
+                s: 0.0,
+                d: 0.0,
+                speed: 0.0,
+                due: 0.0,
+                active: true,
+                hint: None,
+                tri: None,
+            };
+            if kept.contains(&(a, Some(b)))
+                || state.pair_speed(&pair) == 0.0
+                || state.distance(&pair, &poses0, f64::INFINITY).unwrap().d <= TAU
+            {
+                continue;
+            }
+            dropped += 1;
+            for k in 0..=100 {
+                let s = 2.5 * f64::from(k) / 100.0;
+                let poses = state.poses(s);
+                let d = (0..sim.shapes[a].len())
+                    .flat_map(|i| (0..sim.shapes[b].len()).map(move |k| (i, k)))
+                    .map(|(i, k)| {
+                        parry::distance_between(
+                            &poses[a],
+                            &sim.shapes[a][i],
+                            &poses[b],
+                            &sim.shapes[b][k],
+                        )
+                        .unwrap()
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    d > TAU,
+                    "spread {spread}: pair {a}-{b} at s = {s} is {d} apart"
+                );
+            }
+        }
+    }
+    assert!(dropped > 0);
+}
+
+#[test]
 fn the_same_inputs_give_bit_identical_outcomes() {
     let mesh = uv_sphere([0.01, -0.005, 0.1], 0.04, 48, 24);
     let pose = Pose {
