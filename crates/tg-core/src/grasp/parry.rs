@@ -667,7 +667,22 @@ impl<'a> Extents<'a> {
             count,
         };
         for (k, &u) in axes.iter().enumerate().take(count) {
-            let (lo, hi) = out.project(shape, pose, u);
+            let (lo, hi) = if out.cuboid.is_some() {
+                out.project(shape, pose, u)
+            } else if (3..6).contains(&k) {
+                // A shape's local box is its exact extent along its own axes.
+                out.project_box(u)
+            } else if k < 3 && !vertices.is_empty() {
+                // Along a world axis a vertex's projection is its coordinate.
+                vertices
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        let h = v[k];
+                        (if h < lo { h } else { lo }, if h > hi { h } else { hi })
+                    })
+            } else {
+                out.project(shape, pose, u)
+            };
             out.lo[k] = lo;
             out.hi[k] = hi;
         }
