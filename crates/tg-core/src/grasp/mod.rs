@@ -897,6 +897,8 @@ struct CloseState<'a> {
     pairs: Vec<Pair>,
     /// The link poses of the latest placements, see [`Self::poses_of`].
     kin: Placed,
+    /// Per link, how it can move from the start of closing on (see [`Self::planar_axis`]).
+    planes: Vec<Option<Option<Vector3<f64>>>>,
 }
 
 /// Link poses as [`CloseState::poses_of`] last placed them, with what each placement
@@ -954,6 +956,7 @@ impl<'a> CloseState<'a> {
             stop,
             frozen: vec![None; joints.len()],
             pairs: Vec::new(),
+            planes: Vec::new(),
             kin: Placed {
                 rel: vec![Isometry3::identity(); hand.links().len()],
                 world: vec![palm; hand.links().len()],
@@ -1382,6 +1385,9 @@ impl<'a> CloseState<'a> {
     fn init_pairs(&mut self) -> Result<(), GraspError> {
         let tau = self.sim.config.contact_threshold;
         let poses = self.poses(0.0);
+        self.planes = (0..self.sim.hand.links().len())
+            .map(|l| self.planar_axis(l, &poses))
+            .collect();
         let mut pairs = Vec::new();
         let blank = |a, b| Pair {
             a,
@@ -1448,9 +1454,12 @@ impl<'a> CloseState<'a> {
     fn extent_along(&self, l: usize, poses: &[Isometry3<f64>], w: &Vector3<f64>) -> (f64, f64) {
         let pose = poses.get(l).copied().unwrap_or_else(Isometry3::identity);
         let shapes = self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice());
+        // Projected in the link frame: one rotation of `w` instead of one per point.
+        let local = pose.rotation.inverse_transform_vector(w);
+        let offset = pose.translation.vector.dot(w);
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (p, pad) in shapes.iter().flat_map(LinkShape::bounding_points) {
-            let h = (pose * p).coords.dot(w);
+            let h = p.coords.dot(&local) + offset;
             lo = lo.min(h - pad);
             hi = hi.max(h + pad);
         }
@@ -1461,7 +1470,8 @@ impl<'a> CloseState<'a> {
     /// phase, whatever stops: each is static or turns only about axes parallel to one
     /// `w`, so both keep their extents along `w`, and those are more than `tau` apart.
     fn kept_apart(&self, a: usize, b: usize, poses: &[Isometry3<f64>], tau: f64) -> bool {
-        let (Some(wa), Some(wb)) = (self.planar_axis(a, poses), self.planar_axis(b, poses)) else {
+        let plane = |l: usize| self.planes.get(l).copied().flatten();
+        let (Some(wa), Some(wb)) = (plane(a), plane(b)) else {
             return false;
         };
         let w = match (wa, wb) {
@@ -1476,6 +1486,47 @@ impl<'a> CloseState<'a> {
         let (b_lo, b_hi) = self.extent_along(b, poses, &w);
         // Round-off in the extents must not make the gap look wider than it is.
         (b_lo - a_hi).max(a_lo - b_hi) > tau + 1e-9
+    }
+
+    /// How long link pair `(a, b)` (at `poses`) surely stays farther apart than `target`
+    /// by its extents along the plane normal `w` of a link that turns in a plane: that
+    /// link keeps its extent along `w`, and the other's changes at most at its speed
+    /// times the sine between its own plane normal and `w` (its points move in its plane),
+    /// or its full speed if it does not move in a plane. 0 where no such gap exceeds
+    /// `stop_gap` (a pair that near is decided by its distance).
+    fn slab_time(
+        &self,
+        a: usize,
+        b: usize,
+        poses: &[Isometry3<f64>],
+        stop_gap: f64,
+        target: f64,
+    ) -> f64 {
+        let plane = |l: usize| self.planes.get(l).copied().flatten();
+        let (pa, pb) = (plane(a), plane(b));
+        let rate = |how: Option<Option<Vector3<f64>>>, l: usize, w: &Vector3<f64>| match how {
+            None => self.link_speed(l),
+            Some(None) => 0.0,
+            Some(Some(u)) => self.link_speed(l) * u.cross(w).norm(),
+        };
+        let mut longest = 0.0f64;
+        for w in [pa.flatten(), pb.flatten()].into_iter().flatten() {
+            let (a_lo, a_hi) = self.extent_along(a, poses, &w);
+            let (b_lo, b_hi) = self.extent_along(b, poses, &w);
+            let gap = (b_lo - a_hi).max(a_lo - b_hi);
+            if gap <= stop_gap {
+                continue;
+            }
+            // Round-off in the sines and extents must not make the time too long.
+            let r = (rate(pa, a, &w) + rate(pb, b, &w)) * (1.0 + 1e-9);
+            let t = if r > 0.0 {
+                (gap - target) / r
+            } else {
+                f64::INFINITY
+            };
+            longest = longest.max(t);
+        }
+        longest
     }
 
     /// After a stop at time `s`, tightens every pair's bound to the new (lower) speeds.
@@ -1646,13 +1697,17 @@ impl<'a> CloseState<'a> {
             };
             match step {
                 Some(step) if speed > 0.0 => {
-                    let (speed, dt) = if p.b.is_some() && d > FAR_LINK_GAP {
+                    let (speed, mut dt) = if p.b.is_some() && d > FAR_LINK_GAP {
                         // Link pairs are cheap to query and mostly far apart: the
                         // configuration's bound would cost more than its longer step saves.
                         (speed, step / speed)
                     } else {
                         self.pair_step(&p, poses, speed, step)
                     };
+                    if let Some(b) = p.b {
+                        // Either bound keeps the pair apart until its own time.
+                        dt = dt.max(self.slab_time(p.a, b, poses, stop_gap, target));
+                    }
                     if let Some(slot) = self.pairs.get_mut(k) {
                         *slot = Pair {
                             s,

@@ -1197,6 +1197,62 @@ fn link_pairs_kept_apart_by_their_planes_never_come_near() {
 }
 
 #[test]
+fn a_link_pair_keeps_its_plane_gap_for_its_slab_time() {
+    // The time a pair's extents along a finger's plane normal keep it apart must hold:
+    // sampled along the unstopped close (the fastest motion), the pair stays farther
+    // apart than the target gap until then; some Barrett pairs must get such a time.
+    let sim = barrett();
+    let object = GraspObject::new(&cuboid([-0.02; 3], [0.02; 3])).unwrap();
+    let hand = sim.hand();
+    let palm = Isometry3::new(Vector3::new(0.0, 0.0, -1.0), Vector3::zeros());
+    let (stop_gap, target) = (0.5 * TAU, 0.25 * TAU);
+    let mut timed = 0;
+    for spread in [0.0, 0.3, 0.8, 1.5, 2.4, PI] {
+        let dofs = [spread, 0.0, 0.0, 0.0];
+        let joints = hand.joint_values(&dofs).unwrap();
+        let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
+        state.init_pairs().unwrap();
+        let pairs: Vec<(usize, usize)> = state
+            .pairs
+            .iter()
+            .filter_map(|p| p.b.map(|b| (p.a, b)))
+            .collect();
+        for s0 in [0.0, 0.4, 0.9, 1.5] {
+            for &(a, b) in &pairs {
+                let poses = state.poses(s0);
+                let t = state.slab_time(a, b, &poses, stop_gap, target);
+                if t <= 0.0 {
+                    continue;
+                }
+                timed += 1;
+                let end = (s0 + t).min(2.5);
+                for k in 0..=50 {
+                    let s = s0 + (end - s0) * f64::from(k) / 50.0;
+                    let poses = state.poses(s);
+                    let d = (0..sim.shapes[a].len())
+                        .flat_map(|i| (0..sim.shapes[b].len()).map(move |k| (i, k)))
+                        .map(|(i, k)| {
+                            parry::distance_between(
+                                &poses[a],
+                                &sim.shapes[a][i],
+                                &poses[b],
+                                &sim.shapes[b][k],
+                            )
+                            .unwrap()
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    assert!(
+                        d >= target,
+                        "spread {spread}: pair {a}-{b} from s = {s0} for {t}: {d} at s = {s}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(timed > 20, "{timed} timed pairs");
+}
+
+#[test]
 fn the_same_inputs_give_bit_identical_outcomes() {
     let mesh = uv_sphere([0.01, -0.005, 0.1], 0.04, 48, 24);
     let pose = Pose {
