@@ -611,23 +611,23 @@ impl GraspSim {
         let max_travel = self.config.max_approach.min(pass);
         let mut hit: Option<f64> = None;
         if max_travel > 0.0 {
-            // Front shapes first: they usually hit first, and the earliest hit so far
-            // bounds every later cast. A shape whose bounding sphere cannot reach the
-            // object's box before that is not cast at all.
-            let near_side = -object.shape.support(&-approach);
+            // Shapes in the order they can first reach the object's box: the earliest hit
+            // usually comes first, and the earliest hit so far bounds every later cast
+            // (a shape that cannot reach the box before it is not cast at all).
             let mut order: Vec<(f64, Isometry3<f64>, &LinkShape)> = Vec::new();
             for (l, shapes) in self.shapes.iter().enumerate() {
                 let link = palm_b * rel.get(l).copied().unwrap_or_else(Isometry3::identity);
                 for s in shapes {
-                    let front = (link * s.centre).coords.dot(&approach) + s.radius;
-                    order.push((front, link, s));
+                    let soonest =
+                        parry::cast_lower_bound(&link, s, &approach, &object.shape, 0.25 * tau);
+                    order.push((soonest, link, s));
                 }
             }
-            order.sort_by(|a, b| b.0.total_cmp(&a.0));
-            for (front, link, s) in order {
+            order.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for (soonest, link, s) in order {
                 let limit = hit.unwrap_or(max_travel);
-                if near_side - front - 0.25 * tau > limit {
-                    continue;
+                if soonest >= limit {
+                    break;
                 }
                 if let Some(t) =
                     parry::cast_linear(&link, s, &approach, &object.shape, limit, 0.25 * tau)?

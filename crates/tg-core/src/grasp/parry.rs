@@ -467,6 +467,27 @@ pub(super) fn cast_linear(
     Ok(best.map(|(_, t)| t).filter(|t| *t <= max_travel))
 }
 
+/// A lower bound on the travel along the unit `dir` before the shape comes within `gap`
+/// of the object (`f64::MAX`: never): its slab entry time into the object's box. Cheap
+/// enough to order the approach's casts, so that the earliest hit usually comes first
+/// and bounds the others (descending the surface tree a few levels ordered no better).
+pub(super) fn cast_lower_bound(
+    link: &Isometry3<f64>,
+    s: &LinkShape,
+    dir: &Vector3<f64>,
+    object: &ObjectShape,
+    gap: f64,
+) -> f64 {
+    let pose = to_pose(&(link * s.local));
+    let Some(support) = s.dyn_shape().as_support_map() else {
+        return 0.0;
+    };
+    let posed = Posed::new(link, s);
+    let extents = s.extents(&pose, support, None, posed.corners());
+    let aabb = object.mesh.local_aabb();
+    Sweep::new(&extents, to_vec(dir), gap).entry_time_box(aabb.mins, aabb.maxs, f64::MAX)
+}
+
 /// The contact manifold of a convex-hull shape (at `pose`, object frame; `vertices` its
 /// vertices there) with a triangle, as parry's polygonal-feature manifold builds it
 /// (`contact_manifold_pfm_pfm`: the two support features along the separating direction,
