@@ -73,16 +73,23 @@
 //!
 //! Performance (bench `grasp` and example `grasp_timing`, one core; a Barrett grasp on
 //! the 10k-triangle sphere, measured with throwaway timers on a machine where its median
-//! is about 730 us): the approach is about a tenth, the contacts a quarter, and the
-//! closing phase the rest, of which the object distances are most (about 67 per grasp:
-//! 44 farther than 2 mm at about 3 us each, where a finger sweeping past the object
-//! shortens its distance slowly against its speed bound; 16 between 0.2 and 2 mm at
-//! about 8 us, where a flat link face almost tangent to a finely tessellated surface
-//! leaves many near-best triangles per query, with about 5 GJK calls of which 3 find
-//! nothing better; 7 nearer at about 5 us), then the link pairs (about 141 evaluations,
-//! nearly all far apart) and each evaluation's poses and speed bounds (about a fifth of
-//! the closing phase). The surface tree's slabs, the warm start, the hint axis updated by
-//! each better triangle and the relaxed bounds keep the searches short.
+//! is about 630 us): the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
+//! in the order they can reach the object's box, so the earliest hit usually bounds the
+//! rest), the contacts over a quarter, and the closing phase the rest, of which the
+//! object distances are most (about 67 per grasp: 44 farther than 2 mm at about 2.7 us
+//! each, where a finger sweeping past the object shortens its distance slowly against
+//! its speed bound; 16 between 0.2 and 2 mm at about 7 us, where a flat link face almost
+//! tangent to a finely tessellated surface leaves many near-best triangles per query,
+//! with about 5 GJK calls of which 3 find nothing better; 7 nearer at about 4 us), then
+//! the link pairs (about 85 evaluations, nearly all far apart, for about a fifth of the
+//! closing phase with their poses and bounds). Link pairs are cheap to query, so they
+//! skip the configuration's speed bound beyond 3 mm; a pair whose links both
+//! keep their extents along one plane normal (a Barrett finger turns in its plane) is
+//! dropped when those extents are apart, and otherwise is also kept apart for as long as
+//! that gap lasts at the other link's speed across the plane (141 evaluations before
+//! these two). A link is placed again only when its joint value or its parent moved.
+//! The surface tree's slabs, the warm start, the hint axis updated by each better
+//! triangle and the relaxed bounds keep the searches short.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own
