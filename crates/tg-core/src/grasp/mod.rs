@@ -120,7 +120,11 @@
 //! link's speed bound reused while its growth term stays within 5-20% of it (half the
 //! bound computations, 5% more evaluations), the contact search's GJK started from the
 //! closing phase's separating direction, and at 0.2 to 0.3 mm pruning at the best less
-//! the target gap instead of at the threshold.
+//! the target gap instead of at the threshold. Also dropped, by instructions per grasp: tree
+//! leaves of 12 or 16 triangles (1.5% fewer on the sphere but 2.2% more on the mug), the
+//! approach direction as a seventh cast axis (0.6% more), ordering the casts by a few
+//! levels of the surface tree (no better than by the object's box), and the lever bound
+//! for every link pair (worse than only beyond 3 mm).
 
 pub mod friction;
 mod gjk;
