@@ -259,6 +259,10 @@ pub(super) struct LinkShape {
     /// The vertices of a box or convex hull in the link frame (empty for round shapes):
     /// a convex function of the point, such as the distance to an axis, peaks at one.
     pub corners: Vec<Point3<f64>>,
+    /// A convex hull's face planes in the link frame, as (unit outward normal, offset):
+    /// the hull lies where `n . x <= offset` for each (empty for other shapes, whose
+    /// faces, if any, are among the axes every bound already tests).
+    pub(super) faces: Vec<(Vector3<f64>, f64)>,
 }
 
 impl LinkShape {
@@ -309,9 +313,26 @@ impl LinkShape {
         } else {
             Vec::new()
         };
+        let faces = parry
+            .as_convex_polyhedron()
+            .map(|hull| {
+                hull.faces()
+                    .iter()
+                    .filter_map(|f| (local.rotation * to_vector(f.normal)).try_normalize(1e-12))
+                    .map(|n| {
+                        let offset = corners
+                            .iter()
+                            .map(|c| n.dot(&c.coords))
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        (n, offset)
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
         Ok(Self {
             local_box,
             corners,
+            faces,
             local,
             centre: local * to_point(sphere.center),
             radius: sphere.radius,
@@ -330,7 +351,20 @@ impl LinkShape {
         self.corners.iter().map(|c| (*c, 0.0)).chain(round)
     }
 
-    fn dyn_shape(&self) -> &dyn ParryShape {
+    /// A convex hull's face planes (see [`Self::faces`]) with its link frame at `link`
+    /// (object frame).
+    pub(super) fn faces_at(&self, link: &Isometry3<f64>) -> Vec<(Vector, f64)> {
+        self.faces
+            .iter()
+            .map(|(n, offset)| {
+                let n = link.rotation * n;
+                (to_vec(&n), offset + n.dot(&link.translation.vector))
+            })
+            .collect()
+    }
+
+    /// The parry shape (in its own frame, `local` in the link frame).
+    pub(super) fn dyn_shape(&self) -> &dyn ParryShape {
         &*self.shape
     }
 
@@ -486,6 +520,16 @@ pub(super) fn cast_lower_bound(
     let extents = s.extents(&pose, support, None, posed.corners());
     let aabb = object.mesh.local_aabb();
     Sweep::new(&extents, to_vec(dir), gap).entry_time_box(aabb.mins, aabb.maxs, f64::MAX)
+}
+
+/// Whether the triangle lies wholly at least `prediction` beyond one of a hull's face
+/// planes `faces` ([`LinkShape::faces_at`]): then it is at least that far from the hull,
+/// which spares the contacts phase its GJK.
+pub(super) fn beyond_a_face(faces: &[(Vector, f64)], t: &Triangle, prediction: f64) -> bool {
+    faces.iter().any(|&(n, offset)| {
+        let low = below(below(t.a.dot(n), t.b.dot(n)), t.c.dot(n));
+        low - offset >= prediction
+    })
 }
 
 /// The contact manifold of a convex-hull shape (at `pose`, object frame; `vertices` its
@@ -1342,6 +1386,7 @@ pub(super) fn manifold_contacts(
     // direction (boxes have parry's own box-triangle routine, which needs no GJK).
     let hull = s.shape.as_convex_polyhedron();
     let vertices = posed.polytope();
+    let faces = s.faces_at(link);
     let mut near: Vec<u32> = Vec::new();
     object.tree.for_each_near(
         |node| extents.gap_to_node(node, support, &pose, prediction) < prediction,
@@ -1355,6 +1400,9 @@ pub(super) fn manifold_contacts(
         }
         let t = mesh.triangle(id);
         if extents.gap_to_triangle(&t, object.plane(id), support, &pose, prediction) >= prediction {
+            continue;
+        }
+        if beyond_a_face(&faces, &t, prediction) {
             continue;
         }
         // A fresh manifold each time: reusing one would make results history-dependent.

@@ -1755,6 +1755,76 @@ fn a_links_own_hinge_distances_are_those_of_its_posed_axis() {
     assert_eq!(checked, 3 * (5 * 8 + 3 * 16));
 }
 
+#[test]
+fn hull_face_planes_bound_the_hull_and_spare_only_far_triangles() {
+    // The contacts phase skips a triangle wholly beyond one of a hull's face planes by
+    // the threshold: every plane must hold the hull and touch it along a face, and a
+    // triangle it rules out must be at least the threshold away (parry's distance).
+    let sim = barrett();
+    let distal = sim.hand().link_index("f2_distal").unwrap();
+    let shape = &sim.shapes[distal][0];
+    assert!(shape.faces.len() >= 8, "{} faces", shape.faces.len());
+    for &(n, offset) in &shape.faces {
+        assert!((n.norm() - 1.0).abs() < 1e-12);
+        let on = shape
+            .corners
+            .iter()
+            .filter(|c| (n.dot(&c.coords) - offset).abs() < 1e-9)
+            .count();
+        assert!(on >= 3, "a plane through {on} corners");
+        assert!(
+            shape
+                .corners
+                .iter()
+                .all(|c| n.dot(&c.coords) <= offset + 1e-12)
+        );
+    }
+    let link = Isometry3::new(
+        Vector3::new(0.01, 0.02, -0.03),
+        Vector3::new(0.3, -1.1, 0.7),
+    );
+    let world = shape.faces_at(&link);
+    let mut seed = 7u64;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let centre = link * shape.centre;
+    let (mut spared, mut near) = (0, 0);
+    for _ in 0..3000 {
+        let mut corner = || {
+            let v = Vector3::new(uniform(), uniform(), uniform()).normalize();
+            centre
+                + v * (shape.radius * (0.6 + 0.5 * uniform().abs()))
+                + Vector3::new(uniform(), uniform(), uniform()) * 4e-3
+        };
+        let tri = [corner(), corner(), corner()];
+        let triangle = parry3d_f64::shape::Triangle::new(
+            parry::to_vec(&tri[0].coords),
+            parry::to_vec(&tri[1].coords),
+            parry::to_vec(&tri[2].coords),
+        );
+        let rules_out = parry::beyond_a_face(&world, &triangle, TAU);
+        let exact = parry3d_f64::query::distance(
+            &parry::to_pose(&(link * shape.local)),
+            shape.dyn_shape(),
+            &parry3d_f64::math::Pose::IDENTITY,
+            &triangle,
+        )
+        .unwrap()
+        .distance;
+        if rules_out {
+            spared += 1;
+            assert!(exact >= TAU - 1e-12, "ruled out at {exact}");
+        } else if exact < 2e-3 {
+            near += 1;
+        }
+    }
+    assert!(spared > 100 && near > 10, "{spared} spared, {near} near");
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(500))]
 
