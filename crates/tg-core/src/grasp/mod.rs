@@ -877,6 +877,23 @@ struct Pair {
     tri: Option<u32>,
 }
 
+impl Pair {
+    /// The pair of link `a` and link `b` (the object when `None`), due at once.
+    fn new(a: usize, b: Option<usize>) -> Self {
+        Self {
+            a,
+            b,
+            s: 0.0,
+            d: 0.0,
+            speed: 0.0,
+            due: 0.0,
+            active: true,
+            hint: None,
+            tri: None,
+        }
+    }
+}
+
 /// The result of one pair distance query in the closing phase.
 struct PairDistance {
     /// The distance lower bound (see [`CloseState::distance`]).
@@ -1400,17 +1417,7 @@ impl<'a> CloseState<'a> {
             .map(|l| self.planar_axis(l, &poses))
             .collect();
         let mut pairs = Vec::new();
-        let blank = |a, b| Pair {
-            a,
-            b,
-            s: 0.0,
-            d: 0.0,
-            speed: 0.0,
-            due: 0.0,
-            active: true,
-            hint: None,
-            tri: None,
-        };
+        let blank = Pair::new;
         for (l, shapes) in self.sim.shapes.iter().enumerate() {
             if !shapes.is_empty() && self.link_speed(l) > 0.0 {
                 pairs.push(blank(l, None));

@@ -977,19 +977,14 @@ impl Sweep {
         }
         let c = (mins + maxs) * 0.5;
         let h = (maxs - mins) * 0.5;
-        for k in 3..self.count {
-            let u = self.axes[k];
-            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
-            let mid = c.dot(u);
-            let (a, b) = self.window(k, mid - reach, mid + reach);
-            enter = above(enter, a);
-            leave = below(leave, b);
-        }
-        if enter <= leave && !enter.is_nan() {
-            enter
-        } else {
-            f64::MAX
-        }
+        entry_time(
+            std::iter::once((enter, leave)).chain((3..self.count).map(|k| {
+                let u = self.axes[k];
+                let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
+                let mid = c.dot(u);
+                self.window(k, mid - reach, mid + reach)
+            })),
+        )
     }
 
     /// A lower bound on when the shape comes within the gap of the triangle; its normal

@@ -1024,17 +1024,7 @@ fn cached_link_placements_keep_the_bits_of_forward_kinematics() {
         let values: Vec<f64> = (0..joints.len()).map(|j| state.joint_value(j, s)).collect();
         let expected = hand.forward_joints(&values).unwrap();
         for &(a, b) in &pairs {
-            let pair = Pair {
-                a,
-                b,
-                s: 0.0,
-                d: 0.0,
-                speed: 0.0,
-                due: 0.0,
-                active: true,
-                hint: None,
-                tri: None,
-            };
+            let pair = Pair::new(a, b);
             state.poses_of(s, Some(&pair));
             for l in std::iter::once(a).chain(b) {
                 for m in std::iter::once(l)
@@ -1116,22 +1106,23 @@ origin = { xyz = [40, 0, 0], rpy = [0, 30, 0] }
     let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
     let tip = hand.link_index("tip").unwrap();
     for s in [0.0, 0.3, 0.9] {
-        let pair = Pair {
-            a: tip,
-            b: None,
-            s: 0.0,
-            d: 0.0,
-            speed: 0.0,
-            due: 0.0,
-            active: true,
-            hint: None,
-            tri: None,
-        };
+        let pair = Pair::new(tip, None);
         state.poses_of(s, Some(&pair));
         let values: Vec<f64> = (0..joints.len()).map(|j| state.joint_value(j, s)).collect();
         let want = palm * hand.forward_joints(&values).unwrap()[tip].pose;
         assert_eq!(state.kin.world[tip], want, "tip at s = {s}");
     }
+}
+
+/// The exact distance between links `a` and `b` at `poses`: the least over their shapes.
+fn link_distance(sim: &GraspSim, poses: &[Isometry3<f64>], a: usize, b: usize) -> f64 {
+    let mut d = f64::INFINITY;
+    for sa in &sim.shapes[a] {
+        for sb in &sim.shapes[b] {
+            d = d.min(parry::distance_between(&poses[a], sa, &poses[b], sb).unwrap());
+        }
+    }
+    d
 }
 
 #[test]
@@ -1153,17 +1144,7 @@ fn link_pairs_kept_apart_by_their_planes_never_come_near() {
         let kept: Vec<(usize, Option<usize>)> = state.pairs.iter().map(|p| (p.a, p.b)).collect();
         let poses0 = state.poses(0.0);
         for &(a, b) in &sim.self_pairs {
-            let pair = Pair {
-                a,
-                b: Some(b),
-                s: 0.0,
-                d: 0.0,
-                speed: 0.0,
-                due: 0.0,
-                active: true,
-                hint: None,
-                tri: None,
-            };
+            let pair = Pair::new(a, Some(b));
             if kept.contains(&(a, Some(b)))
                 || state.pair_speed(&pair) == 0.0
                 || state.distance(&pair, &poses0, f64::INFINITY).unwrap().d <= TAU
@@ -1174,18 +1155,7 @@ fn link_pairs_kept_apart_by_their_planes_never_come_near() {
             for k in 0..=100 {
                 let s = 2.5 * f64::from(k) / 100.0;
                 let poses = state.poses(s);
-                let d = (0..sim.shapes[a].len())
-                    .flat_map(|i| (0..sim.shapes[b].len()).map(move |k| (i, k)))
-                    .map(|(i, k)| {
-                        parry::distance_between(
-                            &poses[a],
-                            &sim.shapes[a][i],
-                            &poses[b],
-                            &sim.shapes[b][k],
-                        )
-                        .unwrap()
-                    })
-                    .fold(f64::INFINITY, f64::min);
+                let d = link_distance(&sim, &poses, a, b);
                 assert!(
                     d > TAU,
                     "spread {spread}: pair {a}-{b} at s = {s} is {d} apart"
@@ -1229,18 +1199,7 @@ fn a_link_pair_keeps_its_plane_gap_for_its_slab_time() {
                 for k in 0..=50 {
                     let s = s0 + (end - s0) * f64::from(k) / 50.0;
                     let poses = state.poses(s);
-                    let d = (0..sim.shapes[a].len())
-                        .flat_map(|i| (0..sim.shapes[b].len()).map(move |k| (i, k)))
-                        .map(|(i, k)| {
-                            parry::distance_between(
-                                &poses[a],
-                                &sim.shapes[a][i],
-                                &poses[b],
-                                &sim.shapes[b][k],
-                            )
-                            .unwrap()
-                        })
-                        .fold(f64::INFINITY, f64::min);
+                    let d = link_distance(&sim, &poses, a, b);
                     assert!(
                         d >= target,
                         "spread {spread}: pair {a}-{b} from s = {s0} for {t}: {d} at s = {s}"
