@@ -46,6 +46,13 @@
 //!    of the threshold, so the contacts phase finds it. (Searching exactly there opened
 //!    five times the nodes: a flat face almost tangent to a fine mesh has many triangles
 //!    within a few hundredths of a millimetre of the closest.)
+//!    A link turning about its own hinge alone (a proximal link; a distal one once its
+//!    proximal joint is held) first takes its due time from the first turn at which it
+//!    can come within the target gap, found in the plane of the turn (`hinge`: exact for
+//!    a prism about the axis, a lower bound for any convex link): one search in place of
+//!    the many steps of a link whose nearest object point lies off its path. It is
+//!    found once per pair, and used where it lets the link travel at least
+//!    `SWEEP_MIN_STEP` (3 mm); the distance steps finish the approach.
 //!    Stop rules (sheet 1.5): a contact on a link stops the moving joints from the palm to
 //!    that link. With a breakaway DoF only those joints stop and the DoF's other joints
 //!    keep closing (a Barrett proximal contact lets the distal joint wrap on); without
@@ -88,6 +95,13 @@
 //! dropped when those extents are apart, and otherwise is also kept apart for as long as
 //! that gap lasts at the other link's speed across the plane (141 evaluations before
 //! these two). A link is placed again only when its joint value or its parent moved.
+//! The lone-hinge turns (about 3.5 searches per grasp, of about 90 node bounds each on
+//! the sphere) cut the object evaluations from about 66 to 41 per grasp on the sphere
+//! and from 71 to 42 on the mug; they cost about what they save on the finely
+//! tessellated sphere (2.7% more instructions per grasp) and save 6-14% elsewhere (the
+//! built-in mug, wine bottle, hammer and screwdriver, the scanned mug and drill). A
+//! second turn per pair, or a search stopping farther short of the least turn than a
+//! tenth, cost more than they saved.
 //! The surface tree's slabs, the warm start, the hint axis updated by each better
 //! triangle and the relaxed bounds keep the searches short.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
@@ -128,6 +142,7 @@
 
 pub mod friction;
 mod gjk;
+mod hinge;
 mod parry;
 #[cfg(test)]
 mod tests;
@@ -406,6 +421,8 @@ pub struct GraspSim {
     chains: Vec<Vec<usize>>,
     /// Per link, its own revolute joint (the one it hangs from), see [`OwnHinge`].
     own: Vec<Option<OwnHinge>>,
+    /// Per link with an own revolute joint, the link seen along its axis (see `hinge`).
+    profiles: Vec<Option<hinge::Profile>>,
 }
 
 /// A link's own revolute joint: its axis is fixed in the link frame, so the distance of
@@ -420,6 +437,9 @@ struct OwnHinge {
     dist: Vec<f64>,
     /// The largest of them.
     max: f64,
+    /// The axis and a point on it, in the link frame.
+    axis: Vector3<f64>,
+    origin: Point3<f64>,
 }
 
 impl OwnHinge {
@@ -442,7 +462,24 @@ impl OwnHinge {
             .map(|(p, pad)| axis.cross(&(p - origin)).norm() + pad)
             .collect();
         let max = dist.iter().copied().fold(0.0, f64::max);
-        Some(Self { joint, dist, max })
+        Some(Self {
+            joint,
+            dist,
+            max,
+            axis,
+            origin,
+        })
+    }
+
+    /// The link seen along this axis, its events stopping `gap` short.
+    fn profile(&self, shapes: &[LinkShape], gap: f64) -> Option<hinge::Profile> {
+        let points: Vec<([f64; 3], f64)> = shapes
+            .iter()
+            .flat_map(LinkShape::bounding_points)
+            .map(|(p, pad)| ([p.x, p.y, p.z], pad))
+            .collect();
+        let (o, w) = (self.origin, self.axis);
+        hinge::Profile::new(&points, [o.x, o.y, o.z], [w.x, w.y, w.z], gap)
     }
 }
 
@@ -485,8 +522,17 @@ impl GraspSim {
         let chains = (0..hand.links().len())
             .map(|l| hand.joint_path(l))
             .collect();
-        let own = (0..hand.links().len())
+        let own: Vec<Option<OwnHinge>> = (0..hand.links().len())
             .map(|l| OwnHinge::of(&hand, l, shapes.get(l).map_or(&[][..], |s| s.as_slice())))
+            .collect();
+        let target = 0.25 * config.contact_threshold;
+        let profiles = own
+            .iter()
+            .enumerate()
+            .map(|(l, o)| {
+                let link = shapes.get(l).map_or(&[][..], |s| s.as_slice());
+                o.as_ref().and_then(|o| o.profile(link, target))
+            })
             .collect();
         Ok(Self {
             hand,
@@ -496,6 +542,7 @@ impl GraspSim {
             self_pairs,
             chains,
             own,
+            profiles,
         })
     }
 
@@ -858,6 +905,11 @@ const MAX_HINGES: usize = 8;
 /// exact distance: steps a little shorter, each far cheaper.
 const FAR_LINK_GAP: f64 = 3e-3;
 
+/// An object pair takes its due time from its link's turn about a lone hinge while that
+/// turn lets the link travel at least this far (m) at its speed bound: a step a distance
+/// query of this length would give. Nearer, the distance steps are the better ones.
+const SWEEP_MIN_STEP: f64 = 3e-3;
+
 /// A (link, object) or (link, link) pair tracked by conservative advancement.
 #[derive(Debug, Clone, Copy)]
 struct Pair {
@@ -875,6 +927,11 @@ struct Pair {
     hint: Option<Vector3<f64>>,
     /// The last closest triangle (parry index): the next search starts from its distance.
     tri: Option<u32>,
+    /// `due` comes from the link's turn about its lone hinge (see `hinge`), which holds
+    /// while that hinge keeps turning, whatever else stops.
+    swept: bool,
+    /// Whether that turn is still to be found (once per pair, and not once the link is near).
+    sweep: bool,
 }
 
 impl Pair {
@@ -890,6 +947,8 @@ impl Pair {
             active: true,
             hint: None,
             tri: None,
+            swept: false,
+            sweep: true,
         }
     }
 }
@@ -1561,6 +1620,9 @@ impl<'a> CloseState<'a> {
             let lower = p.d - p.speed * (s - p.s);
             let updated = if speed == 0.0 {
                 Pair { active: false, ..p }
+            } else if p.swept {
+                // Its hinge still turns at the same rate: the turn found still holds.
+                p
             } else {
                 Pair {
                     s,
@@ -1688,10 +1750,33 @@ impl<'a> CloseState<'a> {
                 }
                 return Ok(());
             }
-            let Some(p) = self.pairs.get(k).copied() else {
+            let Some(mut p) = self.pairs.get(k).copied() else {
                 return Ok(());
             };
             self.poses_of(s, Some(&p));
+            if p.b.is_none() && p.sweep {
+                let least = SWEEP_MIN_STEP / self.pair_speed(&p);
+                if let Some((dt, tri)) = self.sweep_time(p.a, s, least) {
+                    if dt >= least {
+                        if let Some(slot) = self.pairs.get_mut(k) {
+                            // Once: the link is near its first contact then, or nearly so,
+                            // and a second turn would cost more than the steps it saves.
+                            *slot = Pair {
+                                s,
+                                due: s + dt,
+                                swept: true,
+                                sweep: false,
+                                tri: tri.or(p.tri),
+                                ..p
+                            };
+                        }
+                        continue;
+                    }
+                    // Near now: distance steps from here on.
+                    p.sweep = false;
+                }
+            }
+            p.swept = false;
             let poses = &self.kin.world;
             let speed = self.pair_speed(&p);
             // Farther than the pair can travel before every DoF ends needs no exact value.
@@ -1755,6 +1840,43 @@ impl<'a> CloseState<'a> {
                 }
             }
         }
+    }
+
+    /// For link `l` turning about its own hinge alone at time `s` (links placed), the time
+    /// before it can come within the target gap of the object (see `hinge`), within
+    /// `least` of it, and the triangle that bounds it; `None` when more or other joints
+    /// move it.
+    fn sweep_time(&self, l: usize, s: f64, least: f64) -> Option<(f64, Option<u32>)> {
+        let own = self.sim.own.get(l)?.as_ref()?;
+        let profile = self.sim.profiles.get(l)?.as_ref()?;
+        let chain = self.sim.chains.get(l)?;
+        let mut moving = chain.iter().filter(|&&j| self.joint_rate(j) != 0.0);
+        let (Some(&j), None) = (moving.next(), moving.next()) else {
+            return None;
+        };
+        if j != own.joint {
+            return None;
+        }
+        let rate = self.joint_rate(j);
+        let pose = self.kin.world.get(l)?;
+        let m = pose.rotation.to_rotation_matrix();
+        let r = m.matrix();
+        let rows = [
+            [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+            [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+            [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+        ];
+        let t = pose.translation.vector;
+        let limit = rate.abs() * self.horizon(s);
+        let (angle, tri) = self.object.least_turn(
+            profile,
+            rows,
+            [t.x, t.y, t.z],
+            rate > 0.0,
+            least * rate.abs(),
+            limit,
+        );
+        Some((angle / rate.abs(), tri))
     }
 
     /// The final joint and DoF values.

@@ -20,7 +20,7 @@ use parry3d_f64::shape::{
 };
 
 use super::tree::{Node, SurfaceTree, Visit};
-use super::{GraspError, gjk};
+use super::{GraspError, gjk, hinge};
 use crate::hand::{Geometry, Shape};
 use crate::mesh;
 
@@ -186,6 +186,34 @@ impl ObjectShape {
     /// Whether every edge of the mesh is shared by exactly two triangles.
     pub(super) fn is_closed(&self) -> bool {
         self.closed
+    }
+
+    /// [`hinge::least_turn`] against this object's triangles.
+    pub(super) fn least_turn(
+        &self,
+        profile: &hinge::Profile,
+        rotation: [[f64; 3]; 3],
+        translation: [f64; 3],
+        with_axis: bool,
+        least: f64,
+        limit: f64,
+    ) -> (f64, Option<u32>) {
+        let n = self.mesh.num_triangles() as u32;
+        hinge::least_turn(
+            profile,
+            rotation,
+            translation,
+            with_axis,
+            &self.tree,
+            |id| {
+                (id < n).then(|| {
+                    let t = self.mesh.triangle(id);
+                    [t.a, t.b, t.c]
+                })
+            },
+            least,
+            limit,
+        )
     }
 }
 

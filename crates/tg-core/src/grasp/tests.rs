@@ -1211,6 +1211,117 @@ fn a_link_pair_keeps_its_plane_gap_for_its_slab_time() {
     assert!(timed > 20, "{timed} timed pairs");
 }
 
+/// The exact distance from link `l` at `poses` to the object: the least over its shapes.
+fn object_distance(
+    sim: &GraspSim,
+    object: &GraspObject,
+    poses: &[Isometry3<f64>],
+    l: usize,
+) -> f64 {
+    let exact = parry::Exactness {
+        contact_below: f64::INFINITY,
+        target: 0.0,
+    };
+    sim.shapes[l]
+        .iter()
+        .map(|s| {
+            parry::distance_to_object(&poses[l], s, &object.shape, 1.0, None, None, exact)
+                .unwrap()
+                .0
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
+    // The time the sweep gives a link turning about its own hinge alone (a proximal link
+    // at the start of closing; a distal link once its proximal joint is held) must hold:
+    // sampled along the close up to it, the link stays at least the target gap from the
+    // object by the exact distance. Most times must also be near the first contact, so
+    // the check is not met by times that are merely short.
+    let sim = barrett();
+    let hand = sim.hand();
+    let target = 0.25 * TAU;
+    let meshes = [
+        uv_sphere([0.0; 3], 0.04, 60, 31),
+        cuboid(mm([-30.0, -20.0, -45.0]), mm([30.0, 20.0, 45.0])),
+        z_cylinder(0.0, 0.0, 0.03, -0.06, 0.06, 48),
+    ];
+    let proximal: Vec<usize> = ["f1_j1", "f2_j1", "f3_j0"]
+        .iter()
+        .map(|n| joint(&sim, n))
+        .collect();
+    let (mut timed, mut hits, mut near) = (0, 0, 0);
+    for mesh in &meshes {
+        let (mapper, object) = unbiased_setup(mesh);
+        for i in 0..12 {
+            let pregrasp = mapper.unbiased(&crate::stream::Stream::new(7, 0, i).unit_point::<6>());
+            let out = sim.simulate(&object, &pregrasp).unwrap();
+            if out.status != GraspStatus::Ok {
+                continue;
+            }
+            // The palm after the approach, the fingers open at the pregrasp's spread.
+            let palm = out.link_poses[0];
+            let dofs = [out.dofs[0], 0.0, 0.0, 0.0];
+            let joints = hand.joint_values(&dofs).unwrap();
+            for hold in [false, true] {
+                let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
+                if hold {
+                    for &j in &proximal {
+                        state.freeze(j, 0.0);
+                    }
+                }
+                state.init_pairs().unwrap();
+                let links: Vec<usize> = state
+                    .pairs
+                    .iter()
+                    .filter(|p| p.b.is_none())
+                    .map(|p| p.a)
+                    .collect();
+                let horizon = state.horizon(0.0);
+                for l in links {
+                    let poses = state.poses(0.0);
+                    let start = object_distance(&sim, &object, &poses, l);
+                    let Some((dt, _)) = state.sweep_time(l, 0.0, 0.0) else {
+                        continue;
+                    };
+                    if start <= 2.0 * target {
+                        continue;
+                    }
+                    timed += 1;
+                    let end = dt.min(horizon);
+                    for k in 0..=200 {
+                        let s = end * f64::from(k) / 200.0;
+                        let poses = state.poses(s);
+                        let d = object_distance(&sim, &object, &poses, l);
+                        assert!(
+                            d >= target - 1e-12,
+                            "link {l} (hold {hold}): {d} at s = {s} before its time {dt}"
+                        );
+                    }
+                    // The search may stop a tenth short of the least turn; a little past
+                    // that a prism (the proximal box) must be within a millimetre.
+                    if dt < horizon {
+                        hits += 1;
+                        let poses = state.poses((dt / 0.89).min(horizon));
+                        if object_distance(&sim, &object, &poses, l) < 1e-3 {
+                            near += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        timed >= 150 && hits >= 60,
+        "{timed} timed links, {hits} meeting the object"
+    );
+    assert!(
+        near * 4 >= hits * 3,
+        "only {near} of {hits} turns were near the first contact"
+    );
+}
+
 #[test]
 fn the_same_inputs_give_bit_identical_outcomes() {
     let mesh = uv_sphere([0.01, -0.005, 0.1], 0.04, 48, 24);
