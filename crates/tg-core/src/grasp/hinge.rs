@@ -318,7 +318,7 @@ impl Frame<'_> {
         if z1 < self.zlo || z0 > self.zhi || c.norm2().sqrt() - rho > self.reach {
             return f64::INFINITY;
         }
-        first_turn(self.side, &[c], &[], self.grow + rho)
+        first_turn(self.side, &[c], &[], self.grow + rho) * SHORTEN
     }
 
     /// The node bound: the smaller of the disks holding its axis-aligned and oriented boxes.
