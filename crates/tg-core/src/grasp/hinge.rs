@@ -133,7 +133,7 @@ impl Edge {
 }
 
 /// The convex hull of `points`, counter-clockwise, without repeated or collinear points
-/// (a lone point or a segment's two ends when flat).
+/// (a lone point or a segment's two ends when flat): Andrew's monotone chain.
 fn hull(points: &[P2]) -> Vec<P2> {
     let mut p: Vec<P2> = points.to_vec();
     p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
@@ -141,39 +141,33 @@ fn hull(points: &[P2]) -> Vec<P2> {
     if p.len() < 3 {
         return p;
     }
-    let mut h: Vec<P2> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = h.len();
-        let iter: Box<dyn Iterator<Item = &P2>> = if pass == 0 {
-            Box::new(p.iter())
-        } else {
-            Box::new(p.iter().rev())
-        };
-        for &q in iter {
-            while h.len() >= start + 2 {
-                let (a, b) = (h[h.len() - 2], h[h.len() - 1]);
-                if b.sub(a).cross(q.sub(a)) <= 0.0 {
-                    h.pop();
-                } else {
-                    break;
-                }
+    // Appends `q` to the chain from `start` on, dropping corners that do not turn left.
+    fn push(h: &mut Vec<P2>, start: usize, q: P2) {
+        while let [.., a, b] = h.get(start..).unwrap_or(&[]) {
+            if b.sub(*a).cross(q.sub(*a)) > 0.0 {
+                break;
             }
-            h.push(q);
+            h.pop();
         }
-        h.pop();
+        h.push(q);
     }
+    let mut h: Vec<P2> = Vec::with_capacity(2 * p.len());
+    for &q in &p {
+        push(&mut h, 0, q);
+    }
+    h.pop();
+    let start = h.len();
+    for &q in p.iter().rev() {
+        push(&mut h, start, q);
+    }
+    h.pop();
     h
 }
 
-/// The edges of a counter-clockwise polygon (both sides of a segment).
-fn edges(poly: &[P2]) -> Vec<Edge> {
+/// The edges of a counter-clockwise polygon (both sides of a segment, none of a point).
+fn edges(poly: &[P2]) -> impl Iterator<Item = Edge> + '_ {
     let n = poly.len();
-    if n < 2 {
-        return Vec::new();
-    }
-    (0..n)
-        .filter_map(|i| Edge::new(poly[i], poly[(i + 1) % n]))
-        .collect()
+    (0..n).filter_map(move |i| Edge::new(poly[i], poly[(i + 1) % n]))
 }
 
 /// A link's polygon turning one way (counter-clockwise in its plane coordinates).
@@ -193,7 +187,7 @@ struct Side {
 impl Side {
     fn new(points: &[P2]) -> Self {
         let poly = hull(points);
-        let edges = edges(&poly);
+        let edges: Vec<Edge> = edges(&poly).collect();
         let n = poly.len();
         let leading = poly
             .iter()
@@ -383,12 +377,9 @@ impl Frame<'_> {
         let mut q_edges = [Edge::ZERO; 5];
         let mut count = 0;
         let corners = q.points();
-        for (k, &a) in corners.iter().enumerate() {
-            let b = corners.get(k + 1).or(corners.first()).copied().unwrap_or(a);
-            if let (Some(e), Some(slot)) = (Edge::new(a, b), q_edges.get_mut(count)) {
-                *slot = e;
-                count += 1;
-            }
+        for (e, slot) in edges(corners).zip(q_edges.iter_mut()) {
+            *slot = e;
+            count += 1;
         }
         let q_edges = q_edges.get(..count).unwrap_or(&[]);
         Visit::Cost(first_turn(self.side, corners, q_edges, self.grow) * SHORTEN)
@@ -617,7 +608,7 @@ mod tests {
     }
 
     fn inside(poly: &[P2], p: P2) -> bool {
-        poly.len() >= 3 && edges(poly).iter().all(|e| e.n.dot(p) <= e.h)
+        poly.len() >= 3 && edges(poly).all(|e| e.n.dot(p) <= e.h)
     }
 
     /// The distance between two convex polygons (0 when they overlap), by brute force.
@@ -673,7 +664,7 @@ mod tests {
         ) {
             let side = Side::new(&link);
             let q = hull(&tri);
-            let turn = first_turn(&side, &q, &edges(&q), gap);
+            let turn = first_turn(&side, &q, &edges(&q).collect::<Vec<_>>(), gap);
             let steps = if turn > 0.0 { 4000 } else { 0 };
             let end = if turn.is_finite() { turn } else { TAU };
             // Never within the gap before the turn found.
@@ -787,7 +778,7 @@ mod tests {
         ];
         let want = 0.6 - ((0.012 + gap) / 0.05f64).asin();
         let q = hull(&q);
-        let got = first_turn(&side, &q, &edges(&q), gap);
+        let got = first_turn(&side, &q, &edges(&q).collect::<Vec<_>>(), gap);
         assert!((got - want).abs() < 1e-12, "{got} vs {want}");
     }
 

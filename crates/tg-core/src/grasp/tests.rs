@@ -1114,6 +1114,25 @@ origin = { xyz = [40, 0, 0], rpy = [0, 30, 0] }
     }
 }
 
+/// The Barrett's closing phase with the palm at `palm`, the fingers open at `spread` and
+/// the joints `held` stopped from the start, its pairs set up.
+fn open_closing<'a>(
+    sim: &'a GraspSim,
+    object: &'a GraspObject,
+    palm: Isometry3<f64>,
+    spread: f64,
+    held: &[usize],
+) -> CloseState<'a> {
+    let dofs = [spread, 0.0, 0.0, 0.0];
+    let joints = sim.hand().joint_values(&dofs).unwrap();
+    let mut state = CloseState::new(sim, &object.shape, palm, &joints, &dofs);
+    for &j in held {
+        state.freeze(j, 0.0);
+    }
+    state.init_pairs().unwrap();
+    state
+}
+
 /// The exact distance between links `a` and `b` at `poses`: the least over their shapes.
 fn link_distance(sim: &GraspSim, poses: &[Isometry3<f64>], a: usize, b: usize) -> f64 {
     let mut d = f64::INFINITY;
@@ -1133,14 +1152,10 @@ fn link_pairs_kept_apart_by_their_planes_never_come_near() {
     // farther than the threshold, and the Barrett must have such pairs at some spreads.
     let sim = barrett();
     let object = GraspObject::new(&cuboid([-0.02; 3], [0.02; 3])).unwrap();
-    let hand = sim.hand();
     let palm = Isometry3::new(Vector3::new(0.0, 0.0, -1.0), Vector3::zeros());
     let mut dropped = 0;
     for spread in [0.0, 0.3, 0.8, 1.5, 2.4, PI] {
-        let dofs = [spread, 0.0, 0.0, 0.0];
-        let joints = hand.joint_values(&dofs).unwrap();
-        let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
-        state.init_pairs().unwrap();
+        let mut state = open_closing(&sim, &object, palm, spread, &[]);
         let kept: Vec<(usize, Option<usize>)> = state.pairs.iter().map(|p| (p.a, p.b)).collect();
         let poses0 = state.poses(0.0);
         for &(a, b) in &sim.self_pairs {
@@ -1173,15 +1188,11 @@ fn a_link_pair_keeps_its_plane_gap_for_its_slab_time() {
     // apart than the target gap until then; some Barrett pairs must get such a time.
     let sim = barrett();
     let object = GraspObject::new(&cuboid([-0.02; 3], [0.02; 3])).unwrap();
-    let hand = sim.hand();
     let palm = Isometry3::new(Vector3::new(0.0, 0.0, -1.0), Vector3::zeros());
     let (stop_gap, target) = (0.5 * TAU, 0.25 * TAU);
     let mut timed = 0;
     for spread in [0.0, 0.3, 0.8, 1.5, 2.4, PI] {
-        let dofs = [spread, 0.0, 0.0, 0.0];
-        let joints = hand.joint_values(&dofs).unwrap();
-        let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
-        state.init_pairs().unwrap();
+        let mut state = open_closing(&sim, &object, palm, spread, &[]);
         let pairs: Vec<(usize, usize)> = state
             .pairs
             .iter()
@@ -1240,7 +1251,6 @@ fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
     // object by the exact distance. Most times must also be near the first contact, so
     // the check is not met by times that are merely short.
     let sim = barrett();
-    let hand = sim.hand();
     let target = 0.25 * TAU;
     let meshes = [
         uv_sphere([0.0; 3], 0.04, 60, 31),
@@ -1262,16 +1272,9 @@ fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
             }
             // The palm after the approach, the fingers open at the pregrasp's spread.
             let palm = out.link_poses[0];
-            let dofs = [out.dofs[0], 0.0, 0.0, 0.0];
-            let joints = hand.joint_values(&dofs).unwrap();
             for hold in [false, true] {
-                let mut state = CloseState::new(&sim, &object.shape, palm, &joints, &dofs);
-                if hold {
-                    for &j in &proximal {
-                        state.freeze(j, 0.0);
-                    }
-                }
-                state.init_pairs().unwrap();
+                let held = if hold { &proximal[..] } else { &[] };
+                let mut state = open_closing(&sim, &object, palm, out.dofs[0], held);
                 let links: Vec<usize> = state
                     .pairs
                     .iter()
