@@ -94,7 +94,11 @@
 //! keep their extents along one plane normal (a Barrett finger turns in its plane) is
 //! dropped when those extents are apart, and otherwise is also kept apart for as long as
 //! that gap lasts at the other link's speed across the plane (141 evaluations before
-//! these two). A link is placed again only when its joint value or its parent moved.
+//! these two). A pair stops trying that slab bound once it gives no longer step than
+//! the distance: it almost never wins after that (link-pair evaluations grow by 0.2%
+//! or less), and dropping it saves 1-3% of the instructions per grasp on every object
+//! measured.
+//! A link is placed again only when its joint value or its parent moved.
 //! The lone-hinge turns (about 3.5 searches per grasp, of about 90 node bounds each on
 //! the sphere) cut the object evaluations from about 66 to 41 per grasp on the sphere
 //! and from 71 to 42 on the mug; they cost about what they save on the finely
@@ -139,6 +143,22 @@
 //! approach direction as a seventh cast axis (0.6% more), ordering the casts by a few
 //! levels of the surface tree (no better than by the object's box), and the lever bound
 //! for every link pair (worse than only beyond 3 mm).
+//! Measured and dropped later, by instructions per grasp against the same head: the
+//! lone-hinge turn extended to a distal link carried by its turning proximal joint (the
+//! distal polygon's arcs through a window of the proximal turn, covered by their end
+//! and tangent points and searched about the proximal axis: a third fewer distal
+//! evaluations, but each search costs what the far evaluations it replaces did, so -5%
+//! on the sphere and hammer and +1.7 to +11% on the mug, wine bottle, PSB m1101 and the
+//! scanned pitcher; narrower windows after a hit were worse); a plane bound for the
+//! near phase (every triangle within three distances of the link below a height along
+//! the separating direction, and each link vertex timed by its own speed, since the
+//! closest point approaches at a third to a half of the link's bound: finding the height
+//! costs two distance searches, +7 to +22%); the lone-hinge search stopping nearer the
+//! least turn (+1 to +14%); the search descending the warm triangle's leaf path without
+//! bounds (no gain at any distance below which it was used: far searches prune at the
+//! root); world-axis-only bounds for nodes over 40 mm across (+4% on the sphere, -2.5%
+//! on the mug, worse for smaller nodes). Whole-program LTO saved 2% and `x86-64-v3` code 17% of the
+//! instructions, neither clearly out of this machine's timing noise.
 
 pub mod friction;
 mod gjk;
@@ -932,6 +952,9 @@ struct Pair {
     swept: bool,
     /// Whether that turn is still to be found (once per pair, and not once the link is near).
     sweep: bool,
+    /// For a link pair, whether its slab bound ([`CloseState::slab_time`]) is still
+    /// worth its cost: it is dropped once it gives no longer step than the distance.
+    slab: bool,
 }
 
 impl Pair {
@@ -949,6 +972,7 @@ impl Pair {
             tri: None,
             swept: false,
             sweep: true,
+            slab: true,
         }
     }
 }
@@ -1807,9 +1831,12 @@ impl<'a> CloseState<'a> {
                     } else {
                         self.pair_step(&p, poses, speed, step)
                     };
-                    if let Some(b) = p.b {
+                    let mut slab = p.slab;
+                    if let (Some(b), true) = (p.b, slab) {
                         // Either bound keeps the pair apart until its own time.
-                        dt = dt.max(self.slab_time(p.a, b, poses, stop_gap, target));
+                        let t = self.slab_time(p.a, b, poses, stop_gap, target);
+                        slab = t > dt;
+                        dt = dt.max(t);
                     }
                     if let Some(slot) = self.pairs.get_mut(k) {
                         *slot = Pair {
@@ -1819,6 +1846,7 @@ impl<'a> CloseState<'a> {
                             due: s + dt,
                             hint,
                             tri: tri.or(p.tri),
+                            slab,
                             ..p
                         };
                     }

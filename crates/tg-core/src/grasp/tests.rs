@@ -684,12 +684,21 @@ fn barrett_fingers_stop_on_each_other_with_nothing_between() {
     let out = grasp(&sim, &mesh, &[0.0; 4]);
     assert_eq!(out.status, GraspStatus::Ok);
     check_common(&sim, &mesh, &out);
-    let hand = sim.hand();
-    let poses: Vec<Isometry3<f64>> = out.link_poses.clone();
     // No enabled hand pair overlaps at the end.
+    hand_pairs_apart(&sim, &out);
+}
+
+/// Asserts that no enabled self-collision pair of the hand overlaps by the threshold in
+/// `out`; returns the smallest distance between such a pair.
+fn hand_pairs_apart(sim: &GraspSim, out: &GraspOutcome) -> f64 {
+    let hand = sim.hand();
+    let poses = &out.link_poses;
+    let mut closest = f64::INFINITY;
     for (a, b) in hand.self_collision_pairs() {
         for sa in &sim.shapes[a] {
             for sb in &sim.shapes[b] {
+                closest =
+                    closest.min(parry::distance_between(&poses[a], sa, &poses[b], sb).unwrap());
                 if let Some(w) = parry::witness_between(&poses[a], sa, &poses[b], sb, TAU).unwrap()
                 {
                     assert!(
@@ -703,6 +712,7 @@ fn barrett_fingers_stop_on_each_other_with_nothing_between() {
             }
         }
     }
+    closest
 }
 
 // ------------------------------------------------------------------ exactness of the sweeps
@@ -1510,6 +1520,29 @@ fn unbiased_setup(mesh: &TriMesh) -> (PregraspMapper, GraspObject) {
         .fold(0.0, f64::max);
     let mapper = PregraspMapper::new(mesh, Point3::origin(), max_radius).unwrap();
     (mapper, GraspObject::new(mesh).unwrap())
+}
+
+#[test]
+fn fingers_closing_past_a_small_object_never_overlap_each_other_or_the_palm() {
+    // Around a 12 mm ball most fingers miss and close onto each other or the palm, so the
+    // link pairs' bounds (distance, box gap, slab) decide where they stop.
+    let ball = uv_sphere([0.0; 3], 0.012, 40, 21);
+    let sim = barrett();
+    let (mapper, object) = unbiased_setup(&ball);
+    let mut stream = crate::stream::Stream::new(5, 3, 0);
+    let mut near = 0;
+    for _ in 0..60 {
+        let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
+        let out = sim.simulate(&object, &mapper.unbiased(&x)).unwrap();
+        if hand_pairs_apart(&sim, &out) < TAU {
+            near += 1;
+        }
+    }
+    // The pairs did come within the threshold: the test is about them.
+    assert!(
+        near >= 10,
+        "{near} of 60 grasps end with a hand pair within the threshold"
+    );
 }
 
 #[test]
