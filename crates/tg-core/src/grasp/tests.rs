@@ -1522,6 +1522,12 @@ fn unbiased_setup(mesh: &TriMesh) -> (PregraspMapper, GraspObject) {
     (mapper, GraspObject::new(mesh).unwrap())
 }
 
+/// The unbiased pregrasp of the next six numbers of `stream`.
+fn next_unbiased(mapper: &PregraspMapper, stream: &mut crate::stream::Stream) -> Pregrasp {
+    let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
+    mapper.unbiased(&x)
+}
+
 #[test]
 fn fingers_closing_past_a_small_object_never_overlap_each_other_or_the_palm() {
     // Around a 12 mm ball most fingers miss and close onto each other or the palm, so the
@@ -1532,8 +1538,9 @@ fn fingers_closing_past_a_small_object_never_overlap_each_other_or_the_palm() {
     let mut stream = crate::stream::Stream::new(5, 3, 0);
     let mut near = 0;
     for _ in 0..60 {
-        let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
-        let out = sim.simulate(&object, &mapper.unbiased(&x)).unwrap();
+        let out = sim
+            .simulate(&object, &next_unbiased(&mapper, &mut stream))
+            .unwrap();
         if hand_pairs_apart(&sim, &out) < TAU {
             near += 1;
         }
@@ -1553,8 +1560,7 @@ fn unbiased_pregrasps_on_a_box_never_penetrate() {
     let mut stream = crate::stream::Stream::new(7, 1, 0);
     let mut ok = 0;
     for _ in 0..60 {
-        let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
-        let p = mapper.unbiased(&x);
+        let p = next_unbiased(&mapper, &mut stream);
         let out = sim.simulate(&object, &p).unwrap();
         check_common(&sim, &mesh, &out);
         if out.status == GraspStatus::Ok {
@@ -1578,8 +1584,9 @@ fn the_closing_phase_hints_change_no_contact() {
         let mut stream = crate::stream::Stream::new(11, 2, 0);
         let mut compared = 0;
         for _ in 0..40 {
-            let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
-            let out = sim.simulate(&object, &mapper.unbiased(&x)).unwrap();
+            let out = sim
+                .simulate(&object, &next_unbiased(&mapper, &mut stream))
+                .unwrap();
             if out.status != GraspStatus::Ok {
                 continue;
             }
