@@ -107,7 +107,14 @@
 //! second turn per pair, or a search stopping farther short of the least turn than a
 //! tenth, cost more than they saved.
 //! The surface tree's slabs, the warm start, the hint axis updated by each better
-//! triangle and the relaxed bounds keep the searches short.
+//! triangle and the relaxed bounds keep the searches short. A hull's face planes rule
+//! a triangle out before its GJK where one proves it at least the best distance away
+//! (all that GJK would prove there, so outcomes are bit-identical): on the sphere 86%
+//! of the near GJK calls of a hull found nothing better, and the faces save 3.7% of the
+//! instructions per grasp there, 0.5% on the mug and within 0.1% either way on the
+//! hammer and wine bottle. Ruling out at the pruning level instead (bounds below the
+//! best shorten the steps), or the front face as one more node axis, cost more on the
+//! mug than they saved.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own
