@@ -74,6 +74,53 @@ fn turn(a: P2, b: P2) -> f64 {
     if t < 0.0 { t + TAU } else { t }
 }
 
+/// A key in `[0, 4)` increasing with [`turn`]`(a, b)` (the "diamond angle" of the turn's
+/// sine and cosine, scaled by their 1-norm): the least of many turns is found by keys,
+/// and only it pays for an `atan2`.
+fn turn_key(a: P2, b: P2) -> f64 {
+    let (sin, cos) = (a.cross(b), a.dot(b));
+    let norm = sin.abs() + cos.abs();
+    if norm <= 0.0 {
+        return 0.0;
+    }
+    let q = sin / norm;
+    if cos < 0.0 {
+        2.0 - q
+    } else if sin >= 0.0 {
+        q
+    } else {
+        4.0 + q
+    }
+}
+
+/// The least of turns offered as direction pairs `(a, b)` (see [`turn`]), infinite if none.
+#[derive(Debug, Clone, Copy)]
+struct LeastTurn {
+    key: f64,
+    pair: Option<(P2, P2)>,
+}
+
+impl LeastTurn {
+    fn new() -> Self {
+        Self {
+            key: f64::INFINITY,
+            pair: None,
+        }
+    }
+
+    fn offer(&mut self, a: P2, b: P2) {
+        let key = turn_key(a, b);
+        if key < self.key {
+            self.key = key;
+            self.pair = Some((a, b));
+        }
+    }
+
+    fn turn(&self) -> f64 {
+        self.pair.map_or(f64::INFINITY, |(a, b)| turn(a, b))
+    }
+}
+
 /// An edge of a counter-clockwise convex polygon: the polygon lies where `n . x <= h`,
 /// and the edge runs along `t = perp(n)` from `t0` to `t1`.
 #[derive(Debug, Clone, Copy)]
@@ -479,7 +526,7 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> f64 {
     if !separated(side, q, q_edges, gap) {
         return 0.0;
     }
-    let mut best = f64::INFINITY;
+    let mut best = LeastTurn::new();
     // Per corner of q: its squared radius, its direction and half the reciprocal radius.
     let mut corners = [(P2::new(0.0, 0.0), 0.0, P2::new(0.0, 0.0), 0.0); 5];
     let mut count = 0;
@@ -488,7 +535,7 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> f64 {
         // A corner of q, seen from the turning polygon, runs clockwise into an edge's band.
         for e in &side.entered {
             if let Some(at) = e.entry(r2, gap, false) {
-                best = best.min(turn(at, x));
+                best.offer(at, x);
             }
         }
         if r2 > 0.0 {
@@ -503,7 +550,7 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> f64 {
     for &(p, r2) in &side.leading {
         for f in q_edges {
             if let Some(at) = f.entry(r2, gap, true) {
-                best = best.min(turn(p, at));
+                best.offer(p, at);
             }
         }
         for &(_, rho2, dir, half_inv) in corners {
@@ -515,10 +562,10 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> f64 {
             let b = b2.sqrt();
             // The clockwise end of the arc within the disk: where a counter-clockwise run enters.
             let at = P2::new(a * dir.x + b * dir.y, a * dir.y - b * dir.x);
-            best = best.min(turn(p, at));
+            best.offer(p, at);
         }
     }
-    best
+    best.turn()
 }
 
 /// The least turn (rad, at most `limit`) before the link of `profile`, its frame at
@@ -679,6 +726,48 @@ mod tests {
                 prop_assert!(d <= gap + 1e-9, "at {turn}: {d} > {gap}");
             }
         }
+
+        #[test]
+        fn turn_keys_order_turns_as_the_angles_do(
+            angles in prop::array::uniform2(0.0f64..TAU),
+            lengths in prop::array::uniform2(1e-6f64..10.0),
+            start in 0.0f64..TAU,
+        ) {
+            let dir = |a: f64, r: f64| P2::new(r * a.cos(), r * a.sin());
+            let a = dir(start, lengths[0]);
+            let turns = angles.map(|t| {
+                let b = dir(start + t, lengths[1]);
+                (turn(a, b), turn_key(a, b))
+            });
+            for (t, key) in turns {
+                prop_assert!((0.0..4.0).contains(&key), "key {key} of turn {t}");
+            }
+            let [(t0, k0), (t1, k1)] = turns;
+            // Apart by more than round-off, the keys order the turns the same way.
+            if (t0 - t1).abs() > 1e-12 {
+                prop_assert_eq!(t0 < t1, k0 < k1, "turns {} {}, keys {} {}", t0, t1, k0, k1);
+            }
+        }
+    }
+
+    #[test]
+    fn turn_keys_rise_through_each_quarter() {
+        let a = P2::new(2.0, 0.0);
+        let mut last = -1.0;
+        for k in 0..64 {
+            let t = TAU * f64::from(k) / 64.0;
+            let key = turn_key(a, P2::new(t.cos(), t.sin()));
+            assert!(key > last, "key {key} at {t} after {last}");
+            last = key;
+        }
+        assert_eq!(turn_key(a, a), 0.0);
+        assert_eq!(turn_key(a, P2::new(-1.0, 0.0)), 2.0);
+        let mut least = LeastTurn::new();
+        assert_eq!(least.turn(), f64::INFINITY);
+        least.offer(a, P2::new(0.0, -1.0));
+        least.offer(a, P2::new(0.0, 1.0));
+        least.offer(a, P2::new(-1.0, 0.0));
+        assert!((least.turn() - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
     }
 
     /// The least exact turn over the triangles under node `id`, checking on the way that
