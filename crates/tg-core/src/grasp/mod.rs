@@ -114,7 +114,12 @@
 //! instructions per grasp there, 0.5% on the mug and within 0.1% either way on the
 //! hammer and wine bottle. Ruling out at the pruning level instead (bounds below the
 //! best shorten the steps), or the front face as one more node axis, cost more on the
-//! mug than they saved.
+//! mug than they saved. A node's slab normal is tested with the link's bounding box
+//! only: the exact projection of a hull onto it ran in over half of a grasp's node
+//! bounds and pruned almost none (without it, 4.5% fewer instructions per grasp on the
+//! sphere, 3-4% on the mug, hammer and wine bottle; final joints move within the
+//! contact band, up to 7 mrad, since the steps differ, and no status changed over
+//! 2,400 grasps).
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own

@@ -874,12 +874,11 @@ impl<'a> Extents<'a> {
     /// A lower bound on the distance to the triangles of a tree node (0 if none found),
     /// stopping once the bound reaches `enough`: the world axes; the shape's own axes and
     /// the hint against the tightest of the node's axis-aligned box, oriented box and cap
-    /// (where it keeps one); the node's slab normal (with the shape's bounding box, then
-    /// exactly). Most nodes a search meets are not pruned and pay for every test, so the
+    /// (where it keeps one); the node's slab normal (with the shape's bounding box). Most nodes a search meets are not pruned and pay for every test, so the
     /// order is by how often a test prunes (measured on the grasp bench: the world axes
     /// and the link's own axes prune nearly all; the node's two in-plane box axes almost
     /// never, and are left out).
-    fn gap_to_node(&self, node: &Node, support: &dyn SupportMap, pose: &Pose, enough: f64) -> f64 {
+    fn gap_to_node(&self, node: &Node, enough: f64) -> f64 {
         let mut gap = 0.0f64;
         for k in 0..3 {
             gap = above(gap, self.lo[k] - node.maxs[k]);
@@ -918,14 +917,11 @@ impl<'a> Extents<'a> {
         let n = node.axes[0];
         let (lo, hi) = self.project_box(n);
         gap = above(gap, node.lo[0] - hi);
-        gap = above(gap, lo - node.hi[0]);
-        if gap >= enough || self.cuboid.is_some() {
-            return gap;
-        }
-        above(
-            gap,
-            self.gap_along(support, pose, n, node.lo[0], node.hi[0]),
-        )
+        // No exact projection of the shape onto the slab normal after this: for a hull
+        // it was a pass over its vertices in over half the node bounds of a grasp and
+        // pruned almost none of them (3-4% more instructions per grasp on the sphere,
+        // mug, hammer and wine bottle).
+        above(gap, lo - node.hi[0])
     }
 
     /// A lower bound on the distance from the shape (`support` at `pose`) to the
@@ -1185,7 +1181,7 @@ pub(super) fn distance_to_object(
     let found = object.tree.find_best(
         start,
         level,
-        |node: &Node, cut| extents.borrow().gap_to_node(node, support, &pose, cut),
+        |node: &Node, cut| extents.borrow().gap_to_node(node, cut),
         |id, best| {
             if id >= n {
                 return Visit::AtLeast(f64::INFINITY);
@@ -1446,7 +1442,7 @@ pub(super) fn manifold_contacts(
     let faces = s.faces_at(link);
     let mut near: Vec<u32> = Vec::new();
     object.tree.for_each_near(
-        |node| extents.gap_to_node(node, support, &pose, prediction) < prediction,
+        |node| extents.gap_to_node(node, prediction) < prediction,
         |id| near.push(id),
     );
     // In triangle order, so the caller's stable sort breaks ties the same whatever the tree.
