@@ -119,7 +119,9 @@
 //! bounds and pruned almost none (without it, 4.5% fewer instructions per grasp on the
 //! sphere, 3-4% on the mug, hammer and wine bottle; final joints move within the
 //! contact band, up to 7 mrad, since the steps differ, and no status changed over
-//! 2,400 grasps).
+//! 2,400 grasps). Likewise a triangle's normal is an axis of its bound only for boxes
+//! (5% fewer instructions per grasp on the sphere, 1-2% on the others, for hulls and
+//! round shapes; see `Extents::gap_to_triangle`).
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own

@@ -831,38 +831,6 @@ impl<'a> Extents<'a> {
         }
     }
 
-    /// The smallest `x . u` over the shape (one side of [`Self::project`]).
-    fn lowest(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector) -> f64 {
-        match &self.cuboid {
-            Some(_) => self.project(shape, pose, u).0,
-            None if !self.vertices.is_empty() => {
-                let mut lo = f64::INFINITY;
-                for v in self.vertices {
-                    let h = v.x * u.x + v.y * u.y + v.z * u.z;
-                    lo = if h < lo { h } else { lo };
-                }
-                lo
-            }
-            None => shape.support_point(pose, -u).dot(u),
-        }
-    }
-
-    /// The gap along the unit `u` between the shape and the interval `[lo, hi]`, computed
-    /// exactly only on the side its bounding box says can separate them.
-    fn gap_along(&self, shape: &dyn SupportMap, pose: &Pose, u: Vector, lo: f64, hi: f64) -> f64 {
-        let (b_lo, b_hi) = self.project_box(u);
-        if self.cuboid.is_some() {
-            return above(b_lo - hi, lo - b_hi);
-        }
-        // The shape lies inside its box, so the exact gaps are at least the box's; of the
-        // two sides at most one can be positive, the one the box favours.
-        if b_lo - hi >= lo - b_hi {
-            above(self.lowest(shape, pose, u) - hi, lo - b_hi)
-        } else {
-            above(b_lo - hi, lo + self.lowest(shape, pose, -u))
-        }
-    }
-
     /// The interval of `x . u` over the shape's bounding box (holds the shape's interval).
     fn project_box(&self, u: Vector) -> (f64, f64) {
         let (c, [a, b, e]) = &self.bbox;
@@ -924,17 +892,10 @@ impl<'a> Extents<'a> {
         above(gap, lo - node.hi[0])
     }
 
-    /// A lower bound on the distance from the shape (`support` at `pose`) to the
-    /// triangle (0 if none found); the triangle's normal is one more axis.
-    /// It stops as soon as the bound reaches `enough` (the caller prunes from there on).
-    fn gap_to_triangle(
-        &self,
-        t: &Triangle,
-        plane: Option<(Vector, f64)>,
-        support: &dyn SupportMap,
-        pose: &Pose,
-        enough: f64,
-    ) -> f64 {
+    /// A lower bound on the distance from the shape to the triangle (0 if none found);
+    /// for a box the triangle's normal is one more axis. It stops as soon as the bound
+    /// reaches `enough` (the caller prunes from there on).
+    fn gap_to_triangle(&self, t: &Triangle, plane: Option<(Vector, f64)>, enough: f64) -> f64 {
         let mut gap = 0.0f64;
         for k in 0..self.count {
             let u = self.axes[k];
@@ -945,17 +906,16 @@ impl<'a> Extents<'a> {
         if gap >= enough {
             return gap;
         }
-        // The normal axis can cost two support queries, so it comes last.
-        if let Some((n, offset)) = plane {
-            if self.cuboid.is_some() || !self.vertices.is_empty() {
-                gap = above(gap, self.gap_along(support, pose, n, offset, offset));
-            } else {
-                gap = gap.max(support.support_point(pose, -n).dot(n) - offset);
-                if gap >= enough {
-                    return gap;
-                }
-                gap = gap.max(offset - support.support_point(pose, n).dot(n));
-            }
+        // Only a box's extent along the normal is exact and cheap (its bounding box is
+        // itself). A hull's takes a pass over its vertices and a round shape's two
+        // support queries, and there the axis cost more than it pruned: without it, 5%
+        // fewer instructions per grasp on the sphere and 1-2% on the mug, hammer and wine
+        // bottle (a hull's face planes, which the distance search tries next, rule out
+        // most of what it did, and no longer shorten the steps by ruling out below the
+        // best).
+        if let (Some((n, offset)), Some(_)) = (plane, &self.cuboid) {
+            let (lo, hi) = self.project_box(n);
+            gap = above(gap, above(lo - offset, offset - hi));
         }
         gap
     }
@@ -1192,9 +1152,7 @@ pub(super) fn distance_to_object(
             }
             let t = mesh.triangle(id);
             let cut = level(best);
-            let gap = extents
-                .borrow()
-                .gap_to_triangle(&t, object.plane(id), support, &pose, cut);
+            let gap = extents.borrow().gap_to_triangle(&t, object.plane(id), cut);
             if gap >= cut {
                 return Visit::AtLeast(gap);
             }
@@ -1452,7 +1410,7 @@ pub(super) fn manifold_contacts(
             continue;
         }
         let t = mesh.triangle(id);
-        if extents.gap_to_triangle(&t, object.plane(id), support, &pose, prediction) >= prediction {
+        if extents.gap_to_triangle(&t, object.plane(id), prediction) >= prediction {
             continue;
         }
         if beyond_a_face(&faces, &t, prediction) {
