@@ -114,14 +114,16 @@
 //! instructions per grasp there, 0.5% on the mug and within 0.1% either way on the
 //! hammer and wine bottle. Ruling out at the pruning level instead (bounds below the
 //! best shorten the steps), or the front face as one more node axis, cost more on the
-//! mug than they saved. A node's slab normal is tested with the link's bounding box
-//! only: the exact projection of a hull onto it ran in over half of a grasp's node
-//! bounds and pruned almost none (without it, 4.5% fewer instructions per grasp on the
-//! sphere, 3-4% on the mug, hammer and wine bottle; final joints move within the
-//! contact band, up to 7 mrad, since the steps differ, and no status changed over
-//! 2,400 grasps). Likewise a triangle's normal is an axis of its bound only for boxes
-//! (5% fewer instructions per grasp on the sphere, 1-2% on the others, for hulls and
-//! round shapes; see `Extents::gap_to_triangle`).
+//! mug than they saved. Tests that cost more than they pruned were then taken out of the
+//! bounds, each measured by instructions per grasp on the sphere, mug, hammer and wine
+//! bottle (see `Extents::gap_to_node` and `Extents::gap_to_triangle`): the exact
+//! projection of a hull onto a node's slab normal (3-4.5%), a triangle's normal for
+//! hulls and round shapes (1-5%), and the node's slab normal against the link's box,
+//! the node's axis-aligned box along the link's axes, with the hint tried first (2.6-4.9%
+//! together). Bounds that differ change the steps, so final joints move within the
+//! contact band: over 2,400 grasps no status changed, and the largest change, 14 mrad,
+//! is a distal link wrapping on after breakaway onto a grazing contact, where a small
+//! change of the gap is a larger one of the angle.
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own

@@ -840,12 +840,17 @@ impl<'a> Extents<'a> {
     }
 
     /// A lower bound on the distance to the triangles of a tree node (0 if none found),
-    /// stopping once the bound reaches `enough`: the world axes; the shape's own axes and
-    /// the hint against the tightest of the node's axis-aligned box, oriented box and cap
-    /// (where it keeps one); the node's slab normal (with the shape's bounding box). Most nodes a search meets are not pruned and pay for every test, so the
-    /// order is by how often a test prunes (measured on the grasp bench: the world axes
-    /// and the link's own axes prune nearly all; the node's two in-plane box axes almost
-    /// never, and are left out).
+    /// stopping once the bound reaches `enough`: the world axes against the node's
+    /// axis-aligned box, then the hint and the shape's own axes against the tighter of
+    /// the node's oriented box and cap (where it keeps one). Most nodes a search meets
+    /// are not pruned and pay for every test, so a test stays only where it prunes more
+    /// than it costs (measured on the grasp timing, instructions per grasp on the sphere,
+    /// mug, hammer and wine bottle): the node's two in-plane box axes almost never
+    /// prune; along the link's axes the axis-aligned box is rarely tighter than the
+    /// oriented one; the hint prunes most near contact, so it comes first; and the
+    /// node's slab normal pruned almost nothing, against the link's bounding box or
+    /// exactly (the exact test alone cost 3-4.5%; the other three changes together
+    /// 2.6-4.9%).
     fn gap_to_node(&self, node: &Node, enough: f64) -> f64 {
         let mut gap = 0.0f64;
         for k in 0..3 {
@@ -855,14 +860,10 @@ impl<'a> Extents<'a> {
         if gap >= enough {
             return gap;
         }
-        let c = (node.mins + node.maxs) * 0.5;
-        let h = (node.maxs - node.mins) * 0.5;
         let mid: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.lo[i] + node.hi[i]));
         let half: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.hi[i] - node.lo[i]));
-        for k in 3..self.count.min(7) {
+        for k in (3..self.count.min(7)).rev() {
             let u = self.axes[k];
-            let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
-            let centre = c.dot(u);
             let e = [
                 node.axes[0].dot(u),
                 node.axes[1].dot(u),
@@ -870,8 +871,8 @@ impl<'a> Extents<'a> {
             ];
             let o_mid = e[0] * mid[0] + e[1] * mid[1] + e[2] * mid[2];
             let o_reach = e[0].abs() * half[0] + e[1].abs() * half[1] + e[2].abs() * half[2];
-            let mut n_lo = above(centre - reach, o_mid - o_reach);
-            let mut n_hi = below(centre + reach, o_mid + o_reach);
+            let mut n_lo = o_mid - o_reach;
+            let mut n_hi = o_mid + o_reach;
             if let Some((c_lo, c_hi)) = node.cap.map(|c| c.project(u, e[0])) {
                 n_lo = above(n_lo, c_lo);
                 n_hi = below(n_hi, c_hi);
@@ -882,14 +883,7 @@ impl<'a> Extents<'a> {
                 return gap;
             }
         }
-        let n = node.axes[0];
-        let (lo, hi) = self.project_box(n);
-        gap = above(gap, node.lo[0] - hi);
-        // No exact projection of the shape onto the slab normal after this: for a hull
-        // it was a pass over its vertices in over half the node bounds of a grasp and
-        // pruned almost none of them (3-4% more instructions per grasp on the sphere,
-        // mug, hammer and wine bottle).
-        above(gap, lo - node.hi[0])
+        gap
     }
 
     /// A lower bound on the distance from the shape to the triangle (0 if none found);
