@@ -120,10 +120,12 @@
 //! projection of a hull onto a node's slab normal (3-4.5%), a triangle's normal for
 //! hulls and round shapes (1-5%), and the node's slab normal against the link's box,
 //! the node's axis-aligned box along the link's axes, with the hint tried first (2.6-4.9%
-//! together). Bounds that differ change the steps, so final joints move within the
-//! contact band: over 2,400 grasps no status changed, and the largest change, 14 mrad,
-//! is a distal link wrapping on after breakaway onto a grazing contact, where a small
-//! change of the gap is a larger one of the angle.
+//! together); and a triangle's bound stops at its first axis that reaches the pruning
+//! level, the hint first (3-10%). Bounds that differ change the steps, so a finger stops
+//! elsewhere in the contact band: over 2,400 grasps no status changed; most joints moved
+//! by a few mrad (a distal link wrapping onto a grazing contact moves most), and in one
+//! grasp a distal link that had stopped on a near miss of another link, its proximal
+//! joint now stopped 5 mrad earlier, closed on to its limit (82 mrad further).
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own

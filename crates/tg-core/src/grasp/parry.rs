@@ -891,14 +891,18 @@ impl<'a> Extents<'a> {
     /// reaches `enough` (the caller prunes from there on).
     fn gap_to_triangle(&self, t: &Triangle, plane: Option<(Vector, f64)>, enough: f64) -> f64 {
         let mut gap = 0.0f64;
-        for k in 0..self.count {
+        // The hint first, then the shape's own axes, then the world axes: near contact the
+        // hint rules out most triangles, and stopping at the first axis that reaches
+        // `enough` saved 3-10% of the instructions per grasp on the sphere, mug, hammer
+        // and wine bottle over taking the largest gap of all seven.
+        for k in (0..self.count).rev() {
             let u = self.axes[k];
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
             gap = above(gap, self.lo[k] - above(above(pa, pb), pc));
             gap = above(gap, below(below(pa, pb), pc) - self.hi[k]);
-        }
-        if gap >= enough {
-            return gap;
+            if gap >= enough {
+                return gap;
+            }
         }
         // Only a box's extent along the normal is exact and cheap (its bounding box is
         // itself). A hull's takes a pass over its vertices and a round shape's two
