@@ -124,8 +124,9 @@
 //! level, the hint first (3-10%). Bounds that differ change the steps, so a finger stops
 //! elsewhere in the contact band: over 2,400 grasps no status changed; most joints moved
 //! by a few mrad (a distal link wrapping onto a grazing contact moves most), and in one
-//! grasp a distal link that had stopped on a near miss of another link, its proximal
-//! joint now stopped 5 mrad earlier, closed on to its limit (82 mrad further).
+//! grasp a distal link that had stopped 0.1 mm from another finger's distal link passed
+//! it, its proximal joint having stopped 5 mrad earlier, and closed on to its limit
+//! (82 mrad further).
 //! Three ways to take fewer steps were measured and dropped, because each search grew
 //! dearer by more than the steps shrank: evaluating a pair ahead of its due time (the
 //! bound holds both ways in time), cutting the proximal boxes into slabs with their own
