@@ -579,17 +579,22 @@ pub(super) fn face_gap(faces: &[(Vector, f64)], t: &Triangle, enough: f64) -> (f
 /// vertices there) with a triangle, as parry's polygonal-feature manifold builds it
 /// (`contact_manifold_pfm_pfm`: the two support features along the separating direction,
 /// clipped, plus the closest pair itself) but with the separating direction from the
-/// vertex GJK. Returns false, leaving `manifold` untouched, where the shapes touch or
-/// overlap: parry's routine (with its penetration depth) takes those.
+/// vertex GJK, started from `seed` (from the triangle towards the hull: the link's last
+/// separating direction from the closing phase, near the answer, saves 0.7-1.7% of the
+/// instructions per grasp on the sphere and mug over a fixed axis; the contacts are the
+/// same up to round-off, except that where a face lies parallel to the triangle GJK may
+/// pick another of the face's closest pairs). Returns false, leaving `manifold` untouched, where the
+/// shapes touch or overlap: parry's routine (with its penetration depth) takes those.
 pub(super) fn hull_triangle_manifold(
     pose: &Pose,
     hull: &ConvexPolyhedron,
     vertices: &[Vector],
     t: &Triangle,
+    seed: Option<Vector>,
     prediction: f64,
     manifold: &mut ContactManifold<(), ()>,
 ) -> bool {
-    let (pa, pb) = match gjk::closest(vertices, &[t.a, t.b, t.c], None, prediction) {
+    let (pa, pb) = match gjk::closest(vertices, &[t.a, t.b, t.c], seed, prediction) {
         gjk::Gjk::Beyond(_) => return true,
         gjk::Gjk::Overlap => return false,
         gjk::Gjk::Closest(pa, pb) => (pa, pb),
@@ -1418,7 +1423,7 @@ pub(super) fn manifold_contacts(
         let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
         let done = match (vertices, hull) {
             (Some(v), Some(h)) => {
-                hull_triangle_manifold(&pose, h, v, &t, prediction, &mut manifold)
+                hull_triangle_manifold(&pose, h, v, &t, hint.map(to_vec), prediction, &mut manifold)
             }
             _ => false,
         };

@@ -1575,7 +1575,8 @@ fn unbiased_pregrasps_on_a_box_never_penetrate() {
 #[test]
 fn the_closing_phase_hints_change_no_contact() {
     // The contact search takes each link's last separating direction as one more
-    // separating axis; it must only prune, never change a contact.
+    // separating axis, which must only prune, never change a contact; and it starts the
+    // hull manifolds' GJK, which may move a contact by round-off only.
     let sphere = uv_sphere([0.0; 3], 0.04, 100, 51);
     let block = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
     let sim = barrett();
@@ -1595,7 +1596,32 @@ fn the_closing_phase_hints_change_no_contact() {
             let plain = sim
                 .contacts(&object.shape, &out.link_poses, &none, &mu)
                 .unwrap();
-            assert_eq!(plain, out.contacts);
+            assert_eq!(
+                plain.len(),
+                out.contacts.len(),
+                "{plain:?} {:?}",
+                out.contacts
+            );
+            // A point on an edge or corner may be given to either triangle that shares it.
+            let on = |t: usize, p: &Point3<f64>| {
+                use parry3d_f64::query::PointQuery;
+                let [a, b, c] =
+                    mesh.triangles[t].map(|v| parry::to_vec(&mesh.vertices[v as usize].coords));
+                parry3d_f64::shape::Triangle::new(a, b, c)
+                    .distance_to_local_point(parry::to_vec(&p.coords), true)
+                    < 1e-12
+            };
+            for (a, b) in plain.iter().zip(&out.contacts) {
+                let same = a.link == b.link
+                    && (a.triangle == b.triangle
+                        || (on(a.triangle, &b.point) && on(b.triangle, &a.point)))
+                    && a.mu == b.mu
+                    && (a.point - b.point).norm() < 1e-12
+                    && (a.hand_point - b.hand_point).norm() < 1e-12
+                    && (a.normal.into_inner() - b.normal.into_inner()).norm() < 1e-9
+                    && (a.separation - b.separation).abs() < 1e-12;
+                assert!(same, "{a:?} != {b:?}");
+            }
             compared += 1;
         }
         assert!(compared > 20, "{compared} ok grasps compared");
@@ -1943,7 +1969,8 @@ proptest! {
 
     /// The hull contact manifold built on the vertex GJK is parry's (points, separations
     /// and normal within 1e-9) for the Barrett distal hull near a triangle, from
-    /// touching to beyond the prediction; where it declines, the shapes touch.
+    /// touching to beyond the prediction, whatever direction GJK starts from; where it
+    /// declines, the shapes touch.
     #[test]
     fn the_hull_manifold_is_parrys(
         angles in prop::array::uniform3(-3.2f64..3.2),
@@ -1951,6 +1978,7 @@ proptest! {
         gap in -1e-5f64..3e-4,
         corners in prop::array::uniform3(prop::array::uniform2(-6e-3f64..6e-3)),
         tilt in prop::array::uniform3(-2e-4f64..2e-4),
+        seed in prop::option::of(prop::array::uniform3(-1.0f64..1.0)),
     ) {
         use parry3d_f64::math::{Pose as PPose, Rotation, Vector as PVec};
         use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
@@ -1975,7 +2003,9 @@ proptest! {
         let tri = Triangle::new(at(0), at(1), at(2));
         prop_assume!(tri.normal().is_some());
         let mut mine: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
-        let done = parry::hull_triangle_manifold(&pose, &hull, &world, &tri, TAU, &mut mine);
+        // Whatever GJK starts from (the caller passes the closing phase's direction).
+        let seed = seed.map(|[x, y, z]| PVec::new(x, y, z));
+        let done = parry::hull_triangle_manifold(&pose, &hull, &world, &tri, seed, TAU, &mut mine);
         let mut theirs: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
         DefaultQueryDispatcher
             .contact_manifold_convex_convex(&pose.inverse(), &hull, &tri, None, None, TAU, &mut theirs)
