@@ -1223,9 +1223,12 @@ impl Exactness {
 }
 
 /// A lower bound on the distance between two link shapes: the largest gap between their
-/// bounding boxes along the 15 separating axes of two boxes (0 if none separates them).
-/// Costs about a tenth of [`distance_between`] and is near the distance when the boxes
-/// are far apart.
+/// bounding boxes along the boxes' six face normals (0 if none separates them). Costs
+/// about a tenth of [`distance_between`] and is near the distance when the boxes are
+/// far apart. The nine edge-pair axes of the full box test, over half its work, rarely
+/// gave the larger gap for the pairs it is used on: without them, 1.5-1.7% fewer
+/// instructions per grasp on the sphere and mug, though more pairs come close enough
+/// to need GJK.
 pub(super) fn box_gap(
     la: &Isometry3<f64>,
     a: &LinkShape,
@@ -1243,7 +1246,7 @@ pub(super) fn box_gap(
     let (ca, ua, ha) = frame(la, a);
     let (cb, ub, hb) = frame(lb, b);
     let between = cb - ca;
-    // The classic 15-axis box test, as gaps: r[i][j] = a_i . b_j, t in a's axes.
+    // The face axes of the classic box test, as gaps: r[i][j] = a_i . b_j, t in a's axes.
     let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| ua[i].dot(&ub[j])));
     let t: [f64; 3] = std::array::from_fn(|i| ua[i].dot(&between));
     let mut gap = 0.0f64;
@@ -1254,26 +1257,6 @@ pub(super) fn box_gap(
     for j in 0..3 {
         let reach_a = ha[0] * r[0][j].abs() + ha[1] * r[1][j].abs() + ha[2] * r[2][j].abs();
         gap = above(gap, ub[j].dot(&between).abs() - reach_a - hb[j]);
-    }
-    for i in 0..3 {
-        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
-        for j in 0..3 {
-            let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
-            // Along a_i x b_j, whose length is the sine of their angle; nearly parallel
-            // edges are left to the face axes (dividing by a tiny sine would magnify the
-            // round-off into the bound).
-            let sine2 = 1.0 - r[i][j] * r[i][j];
-            if sine2 < 1e-6 {
-                continue;
-            }
-            let centre = (t[i2] * r[i1][j] - t[i1] * r[i2][j]).abs();
-            let reach_a = ha[i1] * r[i2][j].abs() + ha[i2] * r[i1][j].abs();
-            let reach_b = hb[j1] * r[i][j2].abs() + hb[j2] * r[i][j1].abs();
-            let excess = centre - reach_a - reach_b;
-            if excess > 0.0 {
-                gap = above(gap, excess / sine2.sqrt());
-            }
-        }
     }
     gap
 }

@@ -1795,11 +1795,11 @@ fn uv_sphere(c: [f64; 3], r: f64, naz: u32, nlat: u32) -> TriMesh {
 }
 
 #[test]
-fn the_link_pairs_box_gap_is_the_fifteen_axis_test_and_a_lower_bound() {
-    // `box_gap` takes the classic rotation-matrix form of the box-box separating-axis
-    // test. Against the test written out with normalised axes, for Barrett link boxes
-    // (a box and a hull's bounding box) in random poses, it must give the same gap, and
-    // never more than GJK's distance between the shapes.
+fn the_link_pairs_box_gap_is_the_face_axis_test_and_a_lower_bound() {
+    // `box_gap` takes the face axes of the classic rotation-matrix form of the box-box
+    // separating-axis test. Against the test written out with normalised axes, for
+    // Barrett link boxes (a box and a hull's bounding box) in random poses, it must give
+    // the same gap, and never more than GJK's distance between the shapes.
     let sim = barrett();
     let (pa_id, pb_id) = (link(&sim, "f1_proximal"), link(&sim, "f3_distal"));
     let (sa, sb) = (&sim.shapes[pa_id][0], &sim.shapes[pb_id][0]);
@@ -1813,9 +1813,9 @@ fn the_link_pairs_box_gap_is_the_fifteen_axis_test_and_a_lower_bound() {
             let centre = iso * Point3::new(c.x, c.y, c.z);
             (centre.coords, axes, [h.x, h.y, h.z])
         };
-        // box_gap leaves edge pairs with a sine under 1e-3 to the face axes, and is 0
-        // where no axis separates.
-        crate::testing::box_axis_gap(&frame(la, sa), &frame(lb, sb), 1e-3).max(0.0)
+        // No edge-pair axis (none has a sine of at least infinity); 0 where no axis
+        // separates.
+        crate::testing::box_axis_gap(&frame(la, sa), &frame(lb, sb), f64::INFINITY).max(0.0)
     };
     let (mut apart, mut tight) = (0, 0);
     for k in 0..2000 {
