@@ -226,17 +226,20 @@ pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist:
         if vv - vw <= REL_TOLERANCE * vv || (0..f.n).any(|k| w[f.idx[k]] == wn) {
             break;
         }
-        // The simplex shrinks to its closest feature and takes the new support point.
-        let mut next_w = [wn; 4];
-        let mut next_from = [(ia, ib); 4];
+        // The simplex shrinks to its closest feature and takes the new support point, in
+        // place: a feature's indices rise, so each vertex moves down or stays, and the
+        // feature itself is then its first `n` vertices with the same weights.
         for k in 0..f.n {
-            next_w[k] = w[f.idx[k]];
-            next_from[k] = from[f.idx[k]];
+            w[k] = w[f.idx[k]];
+            from[k] = from[f.idx[k]];
+            f.idx[k] = k;
         }
+        w[f.n] = wn;
+        from[f.n] = (ia, ib);
         let g = match f.n + 1 {
-            2 => segment(&next_w, 0, 1),
-            3 => triangle(&next_w, 0, 1, 2),
-            _ => match tetrahedron(&next_w) {
+            2 => segment(&w, 0, 1),
+            3 => triangle(&w, 0, 1, 2),
+            _ => match tetrahedron(&w) {
                 Some(g) => g,
                 None => return Gjk::Overlap,
             },
@@ -245,7 +248,7 @@ pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist:
             // No progress (round-off): the current feature is the answer.
             break;
         }
-        (w, from, f) = (next_w, next_from, g);
+        f = g;
     }
     let (mut pa, mut pb) = (Vector::ZERO, Vector::ZERO);
     for k in 0..f.n {
