@@ -78,9 +78,12 @@
 //! Everything is deterministic (single-threaded, no hashing-order dependence, fresh
 //! parry workspaces): the same inputs give bit-identical outcomes.
 //!
-//! Performance (bench `grasp` and example `grasp_timing`, one core; a Barrett grasp on
-//! the 10k-triangle sphere, measured with throwaway timers on a machine where its median
-//! is about 630 us): the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
+//! Performance (bench `grasp` and example `grasp_timing`, one core). The figures of this
+//! paragraph predate the bound changes measured at its end, which took a quarter of the
+//! instructions off (a Barrett grasp on the sphere went from 3.61 M to 2.70 M, counted
+//! with valgrind over `grasp_timing`). Where they were taken (a Barrett grasp on the
+//! 10k-triangle sphere, measured with throwaway timers on a machine where its median
+//! was about 630 us), the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
 //! in the order they can reach the object's box, so the earliest hit usually bounds the
 //! rest), the contacts over a quarter, and the closing phase the rest, of which the
 //! object distances are most (about 67 per grasp: 44 farther than 2 mm at about 2.7 us

@@ -583,8 +583,9 @@ pub(super) fn face_gap(faces: &[(Vector, f64)], t: &Triangle, enough: f64) -> (f
 /// separating direction from the closing phase, near the answer, saves 0.7-1.7% of the
 /// instructions per grasp on the sphere and mug over a fixed axis; the contacts are the
 /// same up to round-off, except that where a face lies parallel to the triangle GJK may
-/// pick another of the face's closest pairs). Returns false, leaving `manifold` untouched, where the
-/// shapes touch or overlap: parry's routine (with its penetration depth) takes those.
+/// pick another of the face's closest pairs). Returns false, leaving `manifold`
+/// untouched, where the shapes touch or overlap: parry's routine (with its penetration
+/// depth) takes those.
 pub(super) fn hull_triangle_manifold(
     pose: &Pose,
     hull: &ConvexPolyhedron,

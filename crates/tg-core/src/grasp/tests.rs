@@ -1522,10 +1522,20 @@ fn unbiased_setup(mesh: &TriMesh) -> (PregraspMapper, GraspObject) {
     (mapper, GraspObject::new(mesh).unwrap())
 }
 
-/// The unbiased pregrasp of the next six numbers of `stream`.
-fn next_unbiased(mapper: &PregraspMapper, stream: &mut crate::stream::Stream) -> Pregrasp {
-    let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
-    mapper.unbiased(&x)
+/// Unbiased pregrasps, each from the next six numbers of `stream`, with the outcome
+/// `sim` gives each on `object`.
+fn unbiased_grasps<'a>(
+    sim: &'a GraspSim,
+    object: &'a GraspObject,
+    mapper: &'a PregraspMapper,
+    mut stream: crate::stream::Stream,
+) -> impl Iterator<Item = (Pregrasp, GraspOutcome)> + 'a {
+    std::iter::from_fn(move || {
+        let x: [f64; 6] = std::array::from_fn(|_| stream.next_f64());
+        let p = mapper.unbiased(&x);
+        let out = sim.simulate(object, &p).unwrap();
+        Some((p, out))
+    })
 }
 
 #[test]
@@ -1535,12 +1545,9 @@ fn fingers_closing_past_a_small_object_never_overlap_each_other_or_the_palm() {
     let ball = uv_sphere([0.0; 3], 0.012, 40, 21);
     let sim = barrett();
     let (mapper, object) = unbiased_setup(&ball);
-    let mut stream = crate::stream::Stream::new(5, 3, 0);
+    let stream = crate::stream::Stream::new(5, 3, 0);
     let mut near = 0;
-    for _ in 0..60 {
-        let out = sim
-            .simulate(&object, &next_unbiased(&mapper, &mut stream))
-            .unwrap();
+    for (_, out) in unbiased_grasps(&sim, &object, &mapper, stream).take(60) {
         if hand_pairs_apart(&sim, &out) < TAU {
             near += 1;
         }
@@ -1557,11 +1564,9 @@ fn unbiased_pregrasps_on_a_box_never_penetrate() {
     let mesh = cuboid(mm([-40.0, -25.0, -60.0]), mm([40.0, 25.0, 60.0]));
     let (mapper, object) = unbiased_setup(&mesh);
     let sim = barrett();
-    let mut stream = crate::stream::Stream::new(7, 1, 0);
+    let stream = crate::stream::Stream::new(7, 1, 0);
     let mut ok = 0;
-    for _ in 0..60 {
-        let p = next_unbiased(&mapper, &mut stream);
-        let out = sim.simulate(&object, &p).unwrap();
+    for (p, out) in unbiased_grasps(&sim, &object, &mapper, stream).take(60) {
         check_common(&sim, &mesh, &out);
         if out.status == GraspStatus::Ok {
             ok += 1;
@@ -1582,12 +1587,9 @@ fn the_closing_phase_hints_change_no_contact() {
     let sim = barrett();
     for mesh in [sphere, block] {
         let (mapper, object) = unbiased_setup(&mesh);
-        let mut stream = crate::stream::Stream::new(11, 2, 0);
+        let stream = crate::stream::Stream::new(11, 2, 0);
         let mut compared = 0;
-        for _ in 0..40 {
-            let out = sim
-                .simulate(&object, &next_unbiased(&mapper, &mut stream))
-                .unwrap();
+        for (_, out) in unbiased_grasps(&sim, &object, &mapper, stream).take(40) {
             if out.status != GraspStatus::Ok {
                 continue;
             }
