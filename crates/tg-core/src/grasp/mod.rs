@@ -1032,6 +1032,19 @@ struct CloseState<'a> {
     kin: Placed,
     /// Per link, how it can move from the start of closing on (see [`Self::planar_axis`]).
     planes: Vec<Option<Option<Vector3<f64>>>>,
+    /// Per link `l` and plane link `m` (`l * links + m`), the extents along `m`'s plane
+    /// normal that hold for the whole closing phase (see [`Self::slab_extent`]).
+    slabs: Vec<Option<Slab>>,
+}
+
+/// A link's extent along a plane normal `w` that its motion keeps.
+#[derive(Debug, Clone, Copy)]
+enum Slab {
+    /// A static link's interval of `x . w`.
+    Fixed(f64, f64),
+    /// A link turning about axes parallel to `w`: its interval of `x . w` is that of its
+    /// origin plus this, since its points keep their coordinates along `w` in its frame.
+    Own(f64, f64),
 }
 
 /// Link poses as [`CloseState::poses_of`] last placed them, with what each placement
@@ -1090,6 +1103,7 @@ impl<'a> CloseState<'a> {
             frozen: vec![None; joints.len()],
             pairs: Vec::new(),
             planes: Vec::new(),
+            slabs: Vec::new(),
             kin: Placed {
                 rel: vec![Isometry3::identity(); hand.links().len()],
                 world: vec![palm; hand.links().len()],
@@ -1518,8 +1532,26 @@ impl<'a> CloseState<'a> {
     fn init_pairs(&mut self) -> Result<(), GraspError> {
         let tau = self.sim.config.contact_threshold;
         let poses = self.poses(0.0);
-        self.planes = (0..self.sim.hand.links().len())
-            .map(|l| self.planar_axis(l, &poses))
+        let links = self.sim.hand.links().len();
+        self.planes = (0..links).map(|l| self.planar_axis(l, &poses)).collect();
+        self.slabs = (0..links * links)
+            .map(|k| {
+                let (l, m) = (k / links, k % links);
+                let w = self.planes.get(m).copied().flatten().flatten()?;
+                match self.planes.get(l).copied().flatten()? {
+                    None => {
+                        let (lo, hi) = self.extent_along(l, &poses, &w);
+                        Some(Slab::Fixed(lo, hi))
+                    }
+                    Some(_) if l == m => {
+                        let pose = poses.get(l)?;
+                        let offset = pose.translation.vector.dot(&w);
+                        let (lo, hi) = self.extent_along(l, &poses, &w);
+                        Some(Slab::Own(lo - offset, hi - offset))
+                    }
+                    Some(_) => None,
+                }
+            })
             .collect();
         let mut pairs = Vec::new();
         let blank = Pair::new;
@@ -1589,6 +1621,30 @@ impl<'a> CloseState<'a> {
         (lo, hi)
     }
 
+    /// Link `l`'s extent along `w`, the plane normal of link `m`: from the closing
+    /// phase's start where `l`'s motion keeps it (a static link's, or `l`'s own plane's
+    /// up to its origin's coordinate; these took two thirds of the extent passes of the
+    /// link pairs' slab bounds), else [`Self::extent_along`].
+    fn slab_extent(
+        &self,
+        l: usize,
+        m: usize,
+        poses: &[Isometry3<f64>],
+        w: &Vector3<f64>,
+    ) -> (f64, f64) {
+        let links = self.sim.hand.links().len();
+        match self.slabs.get(l * links + m).copied().flatten() {
+            Some(Slab::Fixed(lo, hi)) => (lo, hi),
+            Some(Slab::Own(lo, hi)) => {
+                let offset = poses
+                    .get(l)
+                    .map_or(0.0, |pose| pose.translation.vector.dot(w));
+                (lo + offset, hi + offset)
+            }
+            None => self.extent_along(l, poses, w),
+        }
+    }
+
     /// Whether links `a` and `b` stay farther apart than `tau` for the whole closing
     /// phase, whatever stops: each is static or turns only about axes parallel to one
     /// `w`, so both keep their extents along `w`, and those are more than `tau` apart.
@@ -1633,9 +1689,12 @@ impl<'a> CloseState<'a> {
             Some(Some(u)) => self.link_speed(l) * u.cross(w).norm(),
         };
         let mut longest = 0.0f64;
-        for w in [pa.flatten(), pb.flatten()].into_iter().flatten() {
-            let (a_lo, a_hi) = self.extent_along(a, poses, &w);
-            let (b_lo, b_hi) = self.extent_along(b, poses, &w);
+        for (m, w) in [(a, pa.flatten()), (b, pb.flatten())] {
+            let Some(w) = w else {
+                continue;
+            };
+            let (a_lo, a_hi) = self.slab_extent(a, m, poses, &w);
+            let (b_lo, b_hi) = self.slab_extent(b, m, poses, &w);
             let gap = (b_lo - a_hi).max(a_lo - b_hi);
             if gap <= stop_gap {
                 continue;

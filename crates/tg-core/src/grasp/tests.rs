@@ -1232,6 +1232,52 @@ fn a_link_pair_keeps_its_plane_gap_for_its_slab_time() {
     assert!(timed > 20, "{timed} timed pairs");
 }
 
+#[test]
+fn slab_extents_kept_from_the_start_are_the_links_extents_all_along_the_close() {
+    // A static link's extent along a finger's plane normal, and a finger link's along its
+    // own, are kept from the start of closing; at every later pose, with a proximal joint
+    // held or not, they must be the extents the link has there.
+    let sim = barrett();
+    let object = GraspObject::new(&cuboid([-0.02; 3], [0.02; 3])).unwrap();
+    let palm = Isometry3::new(Vector3::new(0.0, 0.0, -1.0), Vector3::new(0.2, -0.1, 0.4));
+    let proximal = sim.hand().link_index("f1_proximal").unwrap();
+    let held = sim
+        .hand()
+        .joints()
+        .iter()
+        .position(|j| j.child == proximal)
+        .unwrap();
+    let links = sim.hand().links().len();
+    let (mut kept, mut fixed) = (0, 0);
+    for spread in [0.0, 0.8, 2.4] {
+        for hold in [&[][..], &[held][..]] {
+            let mut state = open_closing(&sim, &object, palm, spread, hold);
+            for s in [0.0, 0.5, 1.2, 2.4] {
+                let poses = state.poses(s);
+                for l in 0..links {
+                    for m in 0..links {
+                        let Some(w) = state.planes[m].flatten() else {
+                            continue;
+                        };
+                        let (lo, hi) = state.slab_extent(l, m, &poses, &w);
+                        let (want_lo, want_hi) = state.extent_along(l, &poses, &w);
+                        assert!(
+                            (lo - want_lo).abs() < 1e-12 && (hi - want_hi).abs() < 1e-12,
+                            "link {l} along {m}'s normal at s = {s}: {lo}..{hi}, not {want_lo}..{want_hi}"
+                        );
+                        match state.slabs[l * links + m] {
+                            Some(Slab::Own(..)) => kept += 1,
+                            Some(Slab::Fixed(..)) => fixed += 1,
+                            None => {}
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(kept > 20 && fixed > 20, "{kept} own, {fixed} fixed");
+}
+
 /// The exact distance from link `l` at `poses` to the object: the least over its shapes.
 fn object_distance(
     sim: &GraspSim,
