@@ -196,32 +196,79 @@ fn tetrahedron(w: &[Vector; 4]) -> Option<Feature> {
     best
 }
 
+/// A final simplex as the support vertices it came from (indices into `a` and `b`): a
+/// later query of the same pair, its shapes moved a little, starts from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Simplex {
+    n: usize,
+    from: [(usize, usize); 3],
+}
+
 /// The closest points of the convex hulls of `a` and `b`, or `Beyond` once they are
-/// proved at least `max_dist` apart (a lower bound), or `Overlap`. `dir` (from `b`
-/// towards `a`, e.g. the last separating direction) seeds the search.
-pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist: f64) -> Gjk {
+/// proved at least `max_dist` apart (a lower bound), or `Overlap`, with the final simplex
+/// when the closest points are found. The search starts from `start` (a simplex of an
+/// earlier query of these shapes: near the last answer it usually is the closest feature
+/// already, and one support query confirms it) or else from the support point along
+/// `dir` (from `b` towards `a`, e.g. the last separating direction).
+pub(super) fn closest(
+    a: &[Vector],
+    b: &[Vector],
+    dir: Option<Vector>,
+    start: Option<Simplex>,
+    max_dist: f64,
+) -> (Gjk, Option<Simplex>) {
     let point = |points: &[Vector], k: usize| points.get(k).copied().unwrap_or(Vector::ZERO);
     // A simplex vertex is the difference `w` of two support points, kept by index.
     let support = |v: Vector| {
         let (ia, ib) = (lowest(a, v), highest(b, v));
         (point(a, ia) - point(b, ib), ia, ib)
     };
-    let (w0, ia0, ib0) = support(dir.unwrap_or(Vector::X));
-    let mut w = [w0; 4];
-    let mut from = [(ia0, ib0); 4];
-    let mut f = Feature::new(&w, [0], [1.0]);
+    let start = start.filter(|s| {
+        (1..=3).contains(&s.n)
+            && s.from
+                .iter()
+                .take(s.n)
+                .all(|&(ia, ib)| ia < a.len() && ib < b.len())
+    });
+    let (mut w, mut from, mut f) = match start {
+        Some(s) => {
+            let mut w = [Vector::ZERO; 4];
+            let mut from = [(0, 0); 4];
+            // Without repeated points (a simplex GJK builds never repeats one, and the
+            // closest-feature steps assume none).
+            let mut n = 0;
+            for &(ia, ib) in s.from.iter().take(s.n) {
+                let p = point(a, ia) - point(b, ib);
+                if !w.iter().take(n).any(|&q| q == p) {
+                    w[n] = p;
+                    from[n] = (ia, ib);
+                    n += 1;
+                }
+            }
+            let f = match n {
+                1 => Feature::new(&w, [0], [1.0]),
+                2 => segment(&w, 0, 1),
+                _ => triangle(&w, 0, 1, 2),
+            };
+            (w, from, f)
+        }
+        None => {
+            let (w0, ia0, ib0) = support(dir.unwrap_or(Vector::X));
+            ([w0; 4], [(ia0, ib0); 4], Feature::new(&[w0; 4], [0], [1.0]))
+        }
+    };
     let max_squared = max_dist * max_dist;
     for _ in 0..MAX_ITERATIONS {
         let vv = f.dist2;
         if vv <= TOUCH_SQUARED {
-            return Gjk::Overlap;
+            return (Gjk::Overlap, None);
         }
         let v = f.point(&w);
         let (wn, ia, ib) = support(v);
         let vw = v.dot(wn);
         // Every point x of a - b has x . v >= w . v, so |x| >= w . v / |v|.
         if vw > 0.0 && vw * vw >= max_squared * vv {
-            return Gjk::Beyond(vw / vv.sqrt());
+            return (Gjk::Beyond(vw / vv.sqrt()), None);
         }
         if vv - vw <= REL_TOLERANCE * vv || (0..f.n).any(|k| w[f.idx[k]] == wn) {
             break;
@@ -241,7 +288,7 @@ pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist:
             3 => triangle(&w, 0, 1, 2),
             _ => match tetrahedron(&w) {
                 Some(g) => g,
-                None => return Gjk::Overlap,
+                None => return (Gjk::Overlap, None),
             },
         };
         if g.dist2 >= vv {
@@ -251,12 +298,17 @@ pub(super) fn closest(a: &[Vector], b: &[Vector], dir: Option<Vector>, max_dist:
         f = g;
     }
     let (mut pa, mut pb) = (Vector::ZERO, Vector::ZERO);
+    let mut simplex = Simplex {
+        n: f.n,
+        from: [(0, 0); 3],
+    };
     for k in 0..f.n {
         let (ia, ib) = from[f.idx[k]];
         pa += point(a, ia) * f.weight[k];
         pb += point(b, ib) * f.weight[k];
+        simplex.from[k] = (ia, ib);
     }
-    Gjk::Closest(pa, pb)
+    (Gjk::Closest(pa, pb), Some(simplex))
 }
 
 /// Conservative advancement stops once the distance is within this (m) of the target.
@@ -279,10 +331,14 @@ pub(super) fn cast(
 ) -> Option<f64> {
     let mut t = 0.0;
     let mut dir = None;
+    let mut start = None;
     for _ in 0..MAX_ITERATIONS {
         // Moving the triangle back is the same relative motion and moves fewer vertices.
         let moved = tri.map(|p| p - u * t);
-        let Gjk::Closest(pa, pb) = closest(a, &moved, dir, f64::INFINITY) else {
+        // Each step starts from the last one's simplex: the closest feature rarely changes.
+        let (found, last) = closest(a, &moved, dir, start, f64::INFINITY);
+        start = last;
+        let Gjk::Closest(pa, pb) = found else {
             // Touching (or, at the start, overlapping): within any gap.
             return Some(t);
         };
@@ -377,7 +433,7 @@ mod tests {
         #[test]
         fn clouds_match_parrys_distance((a, t) in cloud_and_triangle()) {
             let reference = parry_distance(&a, &t);
-            match closest(&a, &t, None, f64::INFINITY) {
+            match closest(&a, &t, None, None, f64::INFINITY).0 {
                 Gjk::Closest(pa, pb) => prop_assert!(((pa - pb).length() - reference).abs() < 1e-9,
                     "{} vs parry {reference}", (pa - pb).length()),
                 Gjk::Overlap => prop_assert!(reference < 1e-9, "overlap, parry says {reference}"),
@@ -392,7 +448,7 @@ mod tests {
         fn matches_parrys_distance((a, t) in box_and_triangle(), seed in prop::array::uniform3(-1.0f64..1.0)) {
             let reference = parry_distance(&a, &t);
             let dir = Some(v3(seed)).filter(|d| d.length() > 1e-3);
-            match closest(&a, &t, dir, f64::INFINITY) {
+            match closest(&a, &t, dir, None, f64::INFINITY).0 {
                 Gjk::Closest(pa, pb) => {
                     prop_assert!(((pa - pb).length() - reference).abs() < 1e-9,
                         "{} vs parry {reference}", (pa - pb).length());
@@ -403,10 +459,41 @@ mod tests {
                 Gjk::Beyond(_) => prop_assert!(false, "beyond an infinite max_dist"),
             }
             let max = 0.5 * reference + 1e-4;
-            match closest(&a, &t, dir, max) {
+            match closest(&a, &t, dir, None, max).0 {
                 Gjk::Beyond(lb) => prop_assert!(lb >= max && lb <= reference + 1e-12),
                 Gjk::Closest(pa, pb) => prop_assert!(((pa - pb).length() - reference).abs() < 1e-9),
                 Gjk::Overlap => prop_assert!(reference < 1e-9),
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// Started from any simplex (an earlier query's, of the same pair moved, or of
+        /// another triangle: any support indices), GJK still gives parry's distance, and
+        /// a start from its own final simplex confirms it.
+        #[test]
+        fn any_start_simplex_gives_parrys_distance(
+            (a, t) in box_and_triangle(),
+            n in 1usize..=3,
+            picks in prop::array::uniform3((0usize..8, 0usize..3)),
+        ) {
+            let reference = parry_distance(&a, &t);
+            let start = Simplex { n, from: picks };
+            let (found, last) = closest(&a, &t, None, Some(start), f64::INFINITY);
+            match found {
+                Gjk::Closest(pa, pb) => {
+                    prop_assert!(((pa - pb).length() - reference).abs() < 1e-9,
+                        "{} vs parry {reference}", (pa - pb).length());
+                    let (again, _) = closest(&a, &t, None, last, f64::INFINITY);
+                    let Gjk::Closest(qa, qb) = again else {
+                        return Err(TestCaseError::fail("the final simplex lost the answer"));
+                    };
+                    prop_assert!(((qa - qb).length() - reference).abs() < 1e-9);
+                }
+                Gjk::Overlap => prop_assert!(reference < 1e-9, "overlap, parry says {reference}"),
+                Gjk::Beyond(_) => prop_assert!(false, "beyond an infinite max_dist"),
             }
         }
     }
@@ -431,7 +518,7 @@ mod tests {
                     Vector::new(0.0, 0.003, -0.003 * tilt),
                 ];
                 let reference = parry_distance(&a, &t);
-                let Gjk::Closest(pa, pb) = closest(&a, &t, None, f64::INFINITY) else {
+                let Gjk::Closest(pa, pb) = closest(&a, &t, None, None, f64::INFINITY).0 else {
                     // The tilted triangle's raised corner reaches into the box.
                     assert!(
                         reference < 1e-12,
@@ -542,7 +629,7 @@ mod tests {
             let exact = polygon_distance(&footprint, &tri).hypot(gap);
             let a: Vec<Vector> = unturned.into_iter().map(|p| r * p).collect();
             let t: Vec<Vector> = tri.iter().map(|p| r * Vector::new(p[0], p[1], 0.0)).collect();
-            match closest(&a, &t, None, f64::INFINITY) {
+            match closest(&a, &t, None, None, f64::INFINITY).0 {
                 Gjk::Closest(pa, pb) => prop_assert!(((pa - pb).length() - exact).abs() < 1e-12 + 1e-9 * exact,
                     "{} vs exact {exact}", (pa - pb).length()),
                 other => prop_assert!(false, "{other:?}, exact {exact}"),
@@ -629,6 +716,6 @@ mod tests {
             Vector::new(0.02, -0.02, 0.0),
             Vector::new(0.0, 0.03, -0.001),
         ];
-        assert_eq!(closest(&a, &t, None, f64::INFINITY), Gjk::Overlap);
+        assert_eq!(closest(&a, &t, None, None, f64::INFINITY).0, Gjk::Overlap);
     }
 }

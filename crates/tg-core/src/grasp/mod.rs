@@ -969,6 +969,9 @@ struct Pair {
     hint: Option<Vector3<f64>>,
     /// The last closest triangle (parry index): the next search starts from its distance.
     tri: Option<u32>,
+    /// The shape and vertex GJK simplex of the last closest triangle: the next search's
+    /// GJK on it starts there.
+    simplex: Option<(usize, gjk::Simplex)>,
     /// `due` comes from the link's turn about its lone hinge (see `hinge`), which holds
     /// while that hinge keeps turning, whatever else stops.
     swept: bool,
@@ -992,6 +995,7 @@ impl Pair {
             active: true,
             hint: None,
             tri: None,
+            simplex: None,
             swept: false,
             sweep: true,
             slab: true,
@@ -1010,6 +1014,8 @@ struct PairDistance {
     closest: Option<parry::Closest>,
     /// For an object pair, the closest triangle (parry index) when known.
     tri: Option<u32>,
+    /// For an object pair, the shape and vertex GJK simplex of that triangle, when known.
+    simplex: Option<(usize, gjk::Simplex)>,
 }
 
 /// The closing phase: all closing DoFs advance at unit rate in a common time `s`.
@@ -1429,20 +1435,32 @@ impl<'a> CloseState<'a> {
         let sa = shapes.get(p.a).map_or(empty, |s| s.as_slice());
         let pa = poses.get(p.a).copied().unwrap_or_else(Isometry3::identity);
         let mut best = (cap, 0, 0, None, None);
+        let mut simplex = None;
         for (i, a) in sa.iter().enumerate() {
             match p.b {
                 None => {
-                    let (d, w, t) = parry::distance_to_object(
+                    // The last simplex belongs to the shape that gave the last triangle.
+                    let start = p.simplex.filter(|&(k, _)| k == i).map(|(_, s)| s);
+                    let found = parry::distance_to_object(
                         &pa,
                         a,
                         self.object,
                         best.0,
                         p.hint.as_ref(),
-                        p.tri,
+                        p.tri.map(|t| (t, start)),
                         self.exactness(),
                     )?;
-                    if d < best.0 || i == 0 {
-                        best = (d.min(best.0), i, 0, w, t.or(best.4));
+                    if found.d < best.0 || i == 0 {
+                        best = (
+                            found.d.min(best.0),
+                            i,
+                            0,
+                            found.closest,
+                            found.tri.or(best.4),
+                        );
+                        if found.tri.is_some() {
+                            simplex = found.simplex.map(|s| (i, s));
+                        }
                     }
                 }
                 Some(b) => {
@@ -1470,6 +1488,7 @@ impl<'a> CloseState<'a> {
             shape_b,
             closest,
             tri,
+            simplex,
         })
     }
 
@@ -1892,6 +1911,7 @@ impl<'a> CloseState<'a> {
                 shape_b: ib,
                 closest,
                 tri,
+                simplex,
             } = self.distance(&p, poses, cap)?;
             let hint = closest
                 .and_then(|(o, l)| (l - o).try_normalize(1e-12))
@@ -1927,6 +1947,7 @@ impl<'a> CloseState<'a> {
                             due: s + dt,
                             hint,
                             tri: tri.or(p.tri),
+                            simplex: if tri.is_some() { simplex } else { p.simplex },
                             slab,
                             ..p
                         };

@@ -583,19 +583,27 @@ pub(super) fn face_gap(faces: &[(Vector, f64)], t: &Triangle, enough: f64) -> (f
 /// separating direction from the closing phase, near the answer, saves 0.7-1.7% of the
 /// instructions per grasp on the sphere and mug over a fixed axis; the contacts are the
 /// same up to round-off, except that where a face lies parallel to the triangle GJK may
-/// pick another of the face's closest pairs). Returns false, leaving `manifold`
-/// untouched, where the shapes touch or overlap: parry's routine (with its penetration
-/// depth) takes those.
+/// pick another of the face's closest pairs), or from `start` where it holds a simplex
+/// (the last call's, on a neighbouring triangle of the patch: 0.6-1.8% fewer instructions
+/// per grasp on the mug and sphere), which it then holds this call's. Returns false,
+/// leaving `manifold` untouched, where the shapes touch or overlap: parry's routine (with
+/// its penetration depth) takes those.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn hull_triangle_manifold(
     pose: &Pose,
     hull: &ConvexPolyhedron,
     vertices: &[Vector],
     t: &Triangle,
     seed: Option<Vector>,
+    start: &mut Option<gjk::Simplex>,
     prediction: f64,
     manifold: &mut ContactManifold<(), ()>,
 ) -> bool {
-    let (pa, pb) = match gjk::closest(vertices, &[t.a, t.b, t.c], seed, prediction) {
+    let (found, last) = gjk::closest(vertices, &[t.a, t.b, t.c], seed, *start, prediction);
+    if last.is_some() {
+        *start = last;
+    }
+    let (pa, pb) = match found {
         gjk::Gjk::Beyond(_) => return true,
         gjk::Gjk::Overlap => return false,
         gjk::Gjk::Closest(pa, pb) => (pa, pb),
@@ -1056,7 +1064,8 @@ pub(super) type Closest = (Point3<f64>, Point3<f64>);
 /// distance so far. The result is the smaller of the best distance and the smallest
 /// bound anything was pruned at: every triangle is at least one of them, and it is at
 /// least the final level (usually well above it). The search starts from the
-/// distance to `warm` (the pair's last closest triangle, usually still the closest), and
+/// distance to `warm` (the pair's last closest triangle, usually still the closest, with
+/// the vertex GJK's last simplex on it, which usually holds the closest feature already), and
 /// `hint` (object frame) is one more axis for the bounds: the pair's last separating
 /// direction keeps the search to a few triangles when a face lies almost tangent.
 pub(super) fn distance_to_object(
@@ -1065,15 +1074,18 @@ pub(super) fn distance_to_object(
     object: &ObjectShape,
     cap: f64,
     hint: Option<&Vector3<f64>>,
-    warm: Option<u32>,
+    warm: Option<(u32, Option<gjk::Simplex>)>,
     exactness: Exactness,
-) -> Result<(f64, Option<Closest>, Option<u32>), GraspError> {
+) -> Result<Found, GraspError> {
     let pose = to_pose(&(link * s.local));
     let shape = s.dyn_shape();
     let Some(support) = shape.as_support_map() else {
         let d = query::distance(&pose, shape, &Pose::IDENTITY, &object.mesh)
             .map_err(|_| unsupported("distance"))?;
-        return Ok((d.distance.min(cap), None, None));
+        return Ok(Found {
+            d: d.distance.min(cap),
+            ..Found::default()
+        });
     };
     let posed = Posed::new(link, s);
     let extents =
@@ -1081,6 +1093,7 @@ pub(super) fn distance_to_object(
     let mesh = &object.mesh;
     let n = mesh.num_triangles() as u32;
     let closest = std::cell::Cell::new(None);
+    let simplex = std::cell::Cell::new(None);
     // GJK starts from the latest separating direction (object to link) when there is
     // one: the support point of the difference there is already the likely closest pair.
     let direction = std::cell::Cell::new(hint.map(to_vec));
@@ -1102,14 +1115,22 @@ pub(super) fn distance_to_object(
             d
         })
     };
-    let gjk = |id: u32, best: f64| {
+    let gjk = |id: u32, best: f64, start: Option<gjk::Simplex>| {
         let t = mesh.triangle(id);
         if let Some(v) = vertices {
-            return match gjk::closest(v, &[t.a, t.b, t.c], direction.get(), best) {
-                gjk::Gjk::Closest(p_link, p_obj) => found_at(p_obj, p_link, best),
+            let (found, last) = gjk::closest(v, &[t.a, t.b, t.c], direction.get(), start, best);
+            return match found {
+                gjk::Gjk::Closest(p_link, p_obj) => {
+                    let d = found_at(p_obj, p_link, best);
+                    if d.is_some() {
+                        simplex.set(last);
+                    }
+                    d
+                }
                 gjk::Gjk::Beyond(_) => None,
                 gjk::Gjk::Overlap => {
                     closest.set(None);
+                    simplex.set(None);
                     Some(0.0)
                 }
             };
@@ -1131,8 +1152,9 @@ pub(super) fn distance_to_object(
         }
     };
     let warm_best = warm
-        .filter(|&id| id < n)
-        .and_then(|id| gjk(id, cap).map(|d| (id, d)));
+        .filter(|&(id, _)| id < n)
+        .and_then(|(id, start)| gjk(id, cap, start).map(|d| (id, d)));
+    let warm = warm.map(|(id, _)| id);
     let start = warm_best.map_or(cap, |(_, d)| d);
     // Until a triangle is found the cap itself is the level: "at least the cap" is exact.
     let level = |best: f64| {
@@ -1176,7 +1198,7 @@ pub(super) fn distance_to_object(
                 }
             }
             // GJK gives up on a triangle it proves at least `best` away.
-            gjk(id, best).map_or(Visit::AtLeast(best), Visit::Cost)
+            gjk(id, best, simplex.get()).map_or(Visit::AtLeast(best), Visit::Cost)
         },
     );
     let skipped = found.skipped;
@@ -1188,10 +1210,32 @@ pub(super) fn distance_to_object(
         // those bounds were at least the pruning level of the best.
         Some((id, d)) if d < cap => {
             debug_assert!(skipped >= exactness.floor(d), "{skipped} < level of {d}");
-            (d.min(skipped), witness, Some(id))
+            Found {
+                d: d.min(skipped),
+                closest: witness,
+                tri: Some(id),
+                simplex: best.and(simplex.get()),
+            }
         }
-        _ => (cap, None, best.map(|(id, _)| id)),
+        _ => Found {
+            d: cap,
+            tri: best.map(|(id, _)| id),
+            ..Found::default()
+        },
     })
+}
+
+/// What [`distance_to_object`] found.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Found {
+    /// The distance bound.
+    pub d: f64,
+    /// The closest points (object, link), when known.
+    pub closest: Option<Closest>,
+    /// The closest triangle (parry index), when known.
+    pub tri: Option<u32>,
+    /// The vertex GJK's final simplex on that triangle, to start the next query from.
+    pub simplex: Option<gjk::Simplex>,
 }
 
 /// How exact [`distance_to_object`] must be: within `target` (the caller's
@@ -1392,6 +1436,9 @@ pub(super) fn manifold_contacts(
     );
     // In triangle order, so the caller's stable sort breaks ties the same whatever the tree.
     near.sort_unstable();
+    // Each hull GJK starts from the last one's simplex: the link's closest feature to
+    // neighbouring triangles of a patch is usually the same.
+    let mut start = None;
     for id in near {
         if id >= mesh.num_triangles() as u32 {
             continue;
@@ -1407,7 +1454,8 @@ pub(super) fn manifold_contacts(
         let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
         let done = match (vertices, hull) {
             (Some(v), Some(h)) => {
-                hull_triangle_manifold(&pose, h, v, &t, hint.map(to_vec), prediction, &mut manifold)
+                let seed = hint.map(to_vec);
+                hull_triangle_manifold(&pose, h, v, &t, seed, &mut start, prediction, &mut manifold)
             }
             _ => false,
         };

@@ -1294,7 +1294,7 @@ fn object_distance(
         .map(|s| {
             parry::distance_to_object(&poses[l], s, &object.shape, 1.0, None, None, exact)
                 .unwrap()
-                .0
+                .d
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -2053,7 +2053,7 @@ proptest! {
         let mut mine: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
         // Whatever GJK starts from (the caller passes the closing phase's direction).
         let seed = seed.map(|[x, y, z]| PVec::new(x, y, z));
-        let done = parry::hull_triangle_manifold(&pose, &hull, &world, &tri, seed, TAU, &mut mine);
+        let done = parry::hull_triangle_manifold(&pose, &hull, &world, &tri, seed, &mut None, TAU, &mut mine);
         let mut theirs: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
         DefaultQueryDispatcher
             .contact_manifold_convex_convex(&pose.inverse(), &hull, &tri, None, None, TAU, &mut theirs)
