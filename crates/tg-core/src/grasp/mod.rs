@@ -35,7 +35,9 @@
 //!    nearer-first search of the object's surface tree (boxes plus normal slabs, see
 //!    `tree`), started from the pair's last closest triangle (for boxes and hulls a GJK
 //!    on their vertices in the object frame, `gjk`, about a third cheaper than parry's
-//!    through a pose and a virtual support map; parry's for round shapes). Up to the
+//!    through a pose and a virtual support map, started from the simplex of the pair's
+//!    last query, which usually holds the closest feature already; parry's for round
+//!    shapes). Up to the
 //!    contact threshold the search prunes at the best distance less the target gap (a
 //!    quarter of the threshold), beyond it at 80% of the excess over the target gap (up
 //!    to 2 mm) or half the distance (beyond), returning the smaller of the best distance
@@ -81,7 +83,12 @@
 //! Performance (bench `grasp` and example `grasp_timing`, one core). The figures of this
 //! paragraph predate the bound changes measured at its end, which took a quarter of the
 //! instructions off (a Barrett grasp on the sphere went from 3.61 M to 2.70 M, counted
-//! with valgrind over `grasp_timing`). Where they were taken (a Barrett grasp on the
+//! with valgrind over `grasp_timing`), and the GJK warm starts and kept slab extents
+//! after them (2.70 M to 2.51 M: GJK starting from the last simplex of the same pair,
+//! of the same cast or of the neighbouring triangle of a contact patch, about 4-6%
+//! on the sphere, mug, hammer and wine bottle, where it took five to seven iterations
+//! from a direction; a static link's extent along a finger's plane normal, and a finger
+//! link's along its own, kept from the start of closing, 1.1-1.7%). Where they were taken (a Barrett grasp on the
 //! 10k-triangle sphere, measured with throwaway timers on a machine where its median
 //! was about 630 us), the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
 //! in the order they can reach the object's box, so the earliest hit usually bounds the
@@ -181,6 +188,14 @@
 //! root); world-axis-only bounds for nodes over 40 mm across (+4% on the sphere, -2.5%
 //! on the mug, worse for smaller nodes). Whole-program LTO saved 2% and `x86-64-v3` code 17% of the
 //! instructions, neither clearly out of this machine's timing noise.
+//! Also measured and dropped: in the contacts phase, three quarters of the triangles
+//! with points under the threshold give only duplicates (on the sphere, 43 of 49), so
+//! taking triangles by rising separation bounds and skipping one whose corners all lie
+//! within the merge radius (less both separations) of a kept point is exact, but it
+//! skipped 3 of 55 manifolds there (the triangles are about as wide as the radius) and
+//! cost 3.7% more than it saved; and an exact shortcut for GJK where the closest pair
+//! is a face and a vertex would apply to about a quarter of the calls (edges meet in
+//! the rest).
 
 pub mod friction;
 mod gjk;
@@ -1033,6 +1048,9 @@ struct CloseState<'a> {
     stop: Vec<Option<f64>>,
     /// Joints held at a value by a contact or the DoF's end.
     frozen: Vec<Option<f64>>,
+    /// Per link, [`Self::lever_speed`] as of the last joint frozen: rates change only
+    /// when one is (a DoF stops only once its joints are all held).
+    speeds: Vec<f64>,
     pairs: Vec<Pair>,
     /// The link poses of the latest placements, see [`Self::poses_of`].
     kin: Placed,
@@ -1097,7 +1115,7 @@ impl<'a> CloseState<'a> {
             .zip(&span)
             .map(|(&d, &r)| (d == 0.0 || r == 0.0).then_some(0.0))
             .collect();
-        Self {
+        let mut state = Self {
             sim,
             object,
             palm,
@@ -1107,6 +1125,7 @@ impl<'a> CloseState<'a> {
             span,
             stop,
             frozen: vec![None; joints.len()],
+            speeds: Vec::new(),
             pairs: Vec::new(),
             planes: Vec::new(),
             slabs: Vec::new(),
@@ -1118,7 +1137,11 @@ impl<'a> CloseState<'a> {
                 tf: vec![None; joints.len()],
                 clock: 0,
             },
-        }
+        };
+        state.speeds = (0..hand.links().len())
+            .map(|l| state.lever_speed(l))
+            .collect();
+        state
     }
 
     /// DoF `d`'s value at time `s`.
@@ -1168,6 +1191,13 @@ impl<'a> CloseState<'a> {
 
     /// A bound on the speed of any point of link `l` per unit time.
     fn link_speed(&self, l: usize) -> f64 {
+        let speed = self.speeds.get(l).copied().unwrap_or(0.0);
+        debug_assert_eq!(speed.to_bits(), self.lever_speed(l).to_bits(), "link {l}");
+        speed
+    }
+
+    /// [`Self::link_speed`] from the joint rates: their sum of rate times lever arm.
+    fn lever_speed(&self, l: usize) -> f64 {
         self.sim.levers.get(l).map_or(0.0, |levers| {
             levers
                 .iter()
@@ -1769,6 +1799,12 @@ impl<'a> CloseState<'a> {
             && slot.is_none()
         {
             *slot = Some(v);
+            for l in 0..self.speeds.len() {
+                let speed = self.lever_speed(l);
+                if let Some(slot) = self.speeds.get_mut(l) {
+                    *slot = speed;
+                }
+            }
         }
     }
 
