@@ -376,13 +376,13 @@ impl Frame<'_> {
             let z = (c - self.o).dot(self.w);
             (z - zh, z + zh)
         };
-        let half: [f64; 3] = std::array::from_fn(|k| 0.5 * (node.hi[k] - node.lo[k]));
+        let half = node.half;
         let slab = (half[0] * half[0] + half[1] * half[1] + half[2] * half[2]).sqrt();
         if slab < rho {
             rho = slab;
-            centre = node.axes[0] * (0.5 * (node.lo[0] + node.hi[0]))
-                + node.axes[1] * (0.5 * (node.lo[1] + node.hi[1]))
-                + node.axes[2] * (0.5 * (node.lo[2] + node.hi[2]));
+            centre = node.axes[0] * node.mid[0]
+                + node.axes[1] * node.mid[1]
+                + node.axes[2] * node.mid[2];
             let z = (centre - self.o).dot(self.w);
             let zs: f64 = (0..3)
                 .map(|k| half[k] * node.axes[k].dot(self.w).abs())

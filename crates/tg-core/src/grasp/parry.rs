@@ -874,8 +874,7 @@ impl<'a> Extents<'a> {
         if gap >= enough {
             return gap;
         }
-        let mid: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.lo[i] + node.hi[i]));
-        let half: [f64; 3] = std::array::from_fn(|i| 0.5 * (node.hi[i] - node.lo[i]));
+        let (mid, half) = (&node.mid, &node.half);
         for k in (3..self.count.min(7)).rev() {
             let u = self.axes[k];
             let e = [

@@ -35,10 +35,10 @@ pub(super) struct Node {
     /// An oriented box of the node's triangles: its orthonormal axes, the first along
     /// the triangles' mean normal (so the box is a thin slab for a smooth patch).
     pub axes: [Vector; 3],
-    /// The box's extent `(lo, hi)` along each of its axes.
-    pub lo: [f64; 3],
-    /// Its upper sides.
-    pub hi: [f64; 3],
+    /// The box's centre along each of its axes (the middle of its extent there).
+    pub mid: [f64; 3],
+    /// Its half extent along each of its axes.
+    pub half: [f64; 3],
     /// Leaf: the first index into [`SurfaceTree::order`]; inner node: the left child
     /// (the right one follows it).
     first: u32,
@@ -385,8 +385,8 @@ fn bounds(triangles: &[[Vector; 3]], ids: &[u32]) -> Node {
         mins,
         maxs,
         axes,
-        lo,
-        hi,
+        mid: std::array::from_fn(|i| 0.5 * (lo[i] + hi[i])),
+        half: std::array::from_fn(|i| 0.5 * (hi[i] - lo[i])),
         first: 0,
         count: 0,
         cap,
@@ -485,7 +485,9 @@ mod tests {
         let mut gap = outside.length();
         for i in 0..3 {
             let h = node.axes[i].dot(p);
-            gap = gap.max(node.lo[i] - h).max(h - node.hi[i]);
+            // Less a hair, as the sides from the centre and half extent can be an ulp in.
+            let (lo, hi) = (node.mid[i] - node.half[i], node.mid[i] + node.half[i]);
+            gap = gap.max(lo - h - 1e-15).max(h - hi - 1e-15);
         }
         gap
     }
@@ -518,7 +520,7 @@ mod tests {
                                 );
                                 for i in 0..3 {
                                     let h = n.axes[i].dot(*v);
-                                    assert!(h >= n.lo[i] - 1e-15 && h <= n.hi[i] + 1e-15);
+                                    assert!((h - n.mid[i]).abs() <= n.half[i] + 1e-15);
                                 }
                             }
                         }
