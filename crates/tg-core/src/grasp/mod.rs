@@ -83,14 +83,16 @@
 //! Performance (bench `grasp` and example `grasp_timing`, one core). The figures of this
 //! paragraph predate the bound changes measured at its end, which took a quarter of the
 //! instructions off (a Barrett grasp on the sphere went from 3.61 M to 2.70 M, counted
-//! with valgrind over `grasp_timing`), and the GJK warm starts and kept slab extents
-//! after them (2.70 M to 2.51 M: GJK starting from the last simplex of the same pair,
-//! of the same cast or of the neighbouring triangle of a contact patch, about 4-6%
-//! on the sphere, mug, hammer and wine bottle, where it took five to seven iterations
-//! from a direction; a static link's extent along a finger's plane normal, and a finger
-//! link's along its own, kept from the start of closing, 1.1-1.7%). Where they were taken (a Barrett grasp on the
-//! 10k-triangle sphere, measured with throwaway timers on a machine where its median
-//! was about 630 us), the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
+//! with valgrind over `grasp_timing`), and the changes after them another tenth (2.70 M
+//! to 2.42 M): GJK starting from the last simplex of the same pair, of the same cast or
+//! of the neighbouring triangle of a contact patch (4-6% on the sphere, mug, hammer and
+//! wine bottle; from a direction it took five to seven iterations), a static link's
+//! extent along a finger's plane normal and a finger link's along its own kept from the
+//! start of closing (1.1-1.7%), the links' lever speeds kept from one frozen joint to the
+//! next (1.8-1.9%), one codegen unit for tg-core and parry (1.35%), and the nodes'
+//! oriented boxes kept as centre and half extents (0.6-1.2%). Where the figures were
+//! taken (a Barrett grasp on the 10k-triangle sphere, measured with throwaway timers on
+//! a machine where its median was about 630 us), the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
 //! in the order they can reach the object's box, so the earliest hit usually bounds the
 //! rest), the contacts over a quarter, and the closing phase the rest, of which the
 //! object distances are most (about 67 per grasp: 44 farther than 2 mm at about 2.7 us
@@ -186,8 +188,10 @@
 //! least turn (+1 to +14%); the search descending the warm triangle's leaf path without
 //! bounds (no gain at any distance below which it was used: far searches prune at the
 //! root); world-axis-only bounds for nodes over 40 mm across (+4% on the sphere, -2.5%
-//! on the mug, worse for smaller nodes). Whole-program LTO saved 2% and `x86-64-v3` code 17% of the
-//! instructions, neither clearly out of this machine's timing noise.
+//! on the mug, worse for smaller nodes). Whole-program LTO saved 2% and `x86-64-v3` code
+//! 17% of the instructions, neither clearly out of this machine's timing noise (later,
+//! fat LTO saved 2.6%, and `target-cpu=native` on a Zen 3 cost 6.7% more: its fused
+//! multiply-adds round differently, so the steps differ).
 //! Also measured and dropped: in the contacts phase, three quarters of the triangles
 //! with points under the threshold give only duplicates (on the sphere, 43 of 49), so
 //! taking triangles by rising separation bounds and skipping one whose corners all lie
