@@ -190,8 +190,9 @@
 //! root); world-axis-only bounds for nodes over 40 mm across (+4% on the sphere, -2.5%
 //! on the mug, worse for smaller nodes). Whole-program LTO saved 2% and `x86-64-v3` code
 //! 17% of the instructions, neither clearly out of this machine's timing noise (later,
-//! fat LTO saved 2.6%, and `target-cpu=native` on a Zen 3 cost 6.7% more: its fused
-//! multiply-adds round differently, so the steps differ).
+//! fat LTO saved 2.6%, and 1.2% once tg-core and parry had one codegen unit each; and
+//! `target-cpu=native` on a Zen 3 cost 6.7% more: its fused multiply-adds round
+//! differently, so the steps differ).
 //! Also measured and dropped: in the contacts phase, three quarters of the triangles
 //! with points under the threshold give only duplicates (on the sphere, 43 of 49), so
 //! taking triangles by rising separation bounds and skipping one whose corners all lie
