@@ -92,9 +92,9 @@
 //! next (1.8-1.9%), one codegen unit for tg-core and parry (1.35%), and the nodes'
 //! oriented boxes kept as centre and half extents (0.6-1.2%). Where the figures were
 //! taken (a Barrett grasp on the 10k-triangle sphere, measured with throwaway timers on
-//! a machine where its median was about 630 us), the approach is about a tenth (3.5 casts, 1.4 of them hits: shapes go
-//! in the order they can reach the object's box, so the earliest hit usually bounds the
-//! rest), the contacts over a quarter, and the closing phase the rest, of which the
+//! a machine where its median was about 630 us), the approach is about a tenth (3.5
+//! casts, 1.4 of them hits: shapes go in the order they can reach the object's box, so
+//! the earliest hit usually bounds the rest), the contacts over a quarter, and the closing phase the rest, of which the
 //! object distances are most (about 67 per grasp: 44 farther than 2 mm at about 2.7 us
 //! each, where a finger sweeping past the object shortens its distance slowly against
 //! its speed bound; 16 between 0.2 and 2 mm at about 7 us, where a flat link face almost

@@ -1062,11 +1062,11 @@ pub(super) type Closest = (Point3<f64>, Point3<f64>);
 /// pruned when a separating-axis bound reaches the level [`Exactness::floor`] of the best
 /// distance so far. The result is the smaller of the best distance and the smallest
 /// bound anything was pruned at: every triangle is at least one of them, and it is at
-/// least the final level (usually well above it). The search starts from the
-/// distance to `warm` (the pair's last closest triangle, usually still the closest, with
-/// the vertex GJK's last simplex on it, which usually holds the closest feature already), and
-/// `hint` (object frame) is one more axis for the bounds: the pair's last separating
-/// direction keeps the search to a few triangles when a face lies almost tangent.
+/// least the final level (usually well above it). The search starts from the distance
+/// to `warm` (the pair's last closest triangle, usually still the closest, with the vertex
+/// GJK's last simplex on it, which usually holds the closest feature already), and `hint`
+/// (object frame) is one more axis for the bounds: the pair's last separating direction
+/// keeps the search to a few triangles when a face lies almost tangent.
 pub(super) fn distance_to_object(
     link: &Isometry3<f64>,
     s: &LinkShape,
