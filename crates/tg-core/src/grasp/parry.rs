@@ -503,9 +503,8 @@ pub(super) fn cast_linear(
                 return None;
             }
             let t = mesh.triangle(id);
-            if sweep.entry_time_triangle(&extents, &t, object.plane(id), support, &pose, vel)
-                >= best
-            {
+            let plane = object.plane(id);
+            if sweep.entry_time_triangle(&extents, &t, plane, support, &pose, vel, best) >= best {
                 return None;
             }
             if let Some(v) = vertices {
@@ -998,7 +997,9 @@ impl Sweep {
     }
 
     /// A lower bound on when the shape comes within the gap of the triangle; its normal
-    /// (the shape's extent along it from `extents`) is one more axis.
+    /// (the shape's extent along it from `extents`) is one more axis, tried only where
+    /// the others leave the bound under `best` (the projection is the costly part).
+    #[allow(clippy::too_many_arguments)]
     fn entry_time_triangle(
         &self,
         extents: &Extents<'_>,
@@ -1007,22 +1008,34 @@ impl Sweep {
         support: &dyn SupportMap,
         pose: &Pose,
         vel: Vector,
+        best: f64,
     ) -> f64 {
-        let gap = self.gap;
-        let normal = plane.map(|(n, offset)| {
+        let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+        for k in 0..self.count {
+            let u = self.axes[k];
+            let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
+            let (a, b) = self.window(k, below(below(pa, pb), pc), above(above(pa, pb), pc));
+            enter = above(enter, a);
+            leave = below(leave, b);
+        }
+        if enter > leave || enter.is_nan() {
+            return f64::MAX;
+        }
+        if enter >= best {
+            return enter;
+        }
+        if let Some((n, offset)) = plane {
+            let gap = self.gap;
             let (lo, hi) = extents.project(support, pose, n);
             let v = vel.dot(n);
-            slab_window(lo - gap, hi + gap, v, reciprocal(v), offset, offset)
-        });
-        entry_time(
-            (0..self.count)
-                .map(|k| {
-                    let u = self.axes[k];
-                    let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
-                    self.window(k, below(below(pa, pb), pc), above(above(pa, pb), pc))
-                })
-                .chain(normal),
-        )
+            let (a, b) = slab_window(lo - gap, hi + gap, v, reciprocal(v), offset, offset);
+            enter = above(enter, a);
+            leave = below(leave, b);
+            if enter > leave || enter.is_nan() {
+                return f64::MAX;
+            }
+        }
+        enter
     }
 }
 
