@@ -20,7 +20,7 @@ use parry3d_f64::shape::{
 };
 
 use super::tree::{Node, SurfaceTree, Visit};
-use super::{GraspError, gjk, hinge};
+use super::{GraspError, gjk, hinge, patch};
 use crate::hand::{Geometry, Shape};
 use crate::mesh;
 
@@ -574,6 +574,57 @@ pub(super) fn face_gap(faces: &[(Vector, f64)], t: &Triangle, enough: f64) -> (f
     (gap, faces.len())
 }
 
+/// The contact manifold of a box (at `pose`, object frame) with a triangle, as parry's
+/// `contact_manifold_cuboid_triangle` builds it: the separating-axis test over the box's
+/// faces, the triangle's normal and the edge pairs picks the normal, and the box's face
+/// along it is clipped against the triangle ([`patch`], with parry's features). Calls
+/// `point(normal, on_box, on_triangle, gap)` (object frame, the normal unit from the box
+/// into the object) for each point with `gap < prediction`; nothing where the shapes are
+/// farther apart than `prediction` along an axis.
+pub(super) fn cuboid_triangle_contacts(
+    pose: &Pose,
+    cuboid: &Cuboid,
+    t: &Triangle,
+    prediction: f64,
+    mut point: impl FnMut(Vector3<f64>, Vector, Vector, f64),
+) {
+    use parry3d_f64::query::sat;
+    // The triangle in the box's frame, as parry's routine takes it.
+    let pos12 = pose.inverse();
+    let faces = sat::cuboid_support_map_find_local_separating_normal_oneway(cuboid, t, &pos12);
+    if faces.0 > prediction {
+        return;
+    }
+    let normal = sat::triangle_cuboid_find_local_separating_normal_oneway(t, cuboid, pose);
+    if normal.0 > prediction {
+        return;
+    }
+    let edges = sat::cuboid_triangle_find_local_separating_edge_twoway(cuboid, t, &pos12);
+    if edges.0 > prediction {
+        return;
+    }
+    let n1 = if normal.0 > faces.0 && normal.0 > edges.0 {
+        pos12.rotation * -normal.1
+    } else if edges.0 > faces.0 {
+        edges.1
+    } else {
+        faces.1
+    };
+    let Some(world) = to_vector(pose.rotation * n1).try_normalize(1e-12) else {
+        return;
+    };
+    let face = cuboid.support_face(n1);
+    let corners = [pos12 * t.a, pos12 * t.b, pos12 * t.c];
+    let a = patch::Feature {
+        corners: face.vertices.get(..face.num_vertices).unwrap_or(&[]),
+    };
+    patch::patch(a, patch::Feature { corners: &corners }, n1, |x, y, gap| {
+        if gap < prediction && !gap.is_nan() {
+            point(world, *pose * x, *pose * y, gap);
+        }
+    });
+}
+
 /// The contact manifold of a convex-hull shape (at `pose`, object frame; `vertices` its
 /// vertices there) with a triangle, as parry's polygonal-feature manifold builds it
 /// (`contact_manifold_pfm_pfm`: the two support features along the separating direction,
@@ -617,7 +668,26 @@ pub(super) fn hull_triangle_manifold(
     let (mut f1, mut f2) = (PolygonalFeature::default(), PolygonalFeature::default());
     hull.local_support_feature_toward(n1, p1, &mut f1);
     t.local_support_feature_toward(n2, pb, &mut f2);
-    PolygonalFeature::contacts(&pos12, pose, n1, n2, &f1, &f2, manifold, false);
+    if f1.num_vertices == 2 && f2.num_vertices == 2 {
+        PolygonalFeature::contacts(&pos12, pose, n1, n2, &f1, &f2, manifold, false);
+    } else {
+        let corners2 = f2.vertices.map(|v| pos12 * v);
+        let a = patch::Feature {
+            corners: f1.vertices.get(..f1.num_vertices).unwrap_or(&[]),
+        };
+        let b = patch::Feature {
+            corners: corners2.get(..f2.num_vertices).unwrap_or(&[]),
+        };
+        patch::patch(a, b, n1, |x, y, gap| {
+            manifold.points.push(TrackedContact::new(
+                x,
+                *pose * y,
+                PackedFeatureId::UNKNOWN,
+                PackedFeatureId::UNKNOWN,
+                gap,
+            ));
+        });
+    }
     manifold.points.push(TrackedContact::new(
         p1,
         pb,
@@ -1436,9 +1506,11 @@ pub(super) fn manifold_contacts(
     let extents = s.extents(&pose, support, hint.map(to_vec), posed.corners());
     let mesh = &object.mesh;
     let pos12 = pose.inverse();
-    // Hulls go through parry's polygonal-feature manifold with the vertex GJK's
-    // direction (boxes have parry's own box-triangle routine, which needs no GJK).
+    // Hulls take parry's polygonal features along the vertex GJK's direction, boxes
+    // parry's separating-axis normal and faces; both are clipped by `patch` (round
+    // shapes go through parry's routines).
     let hull = s.shape.as_convex_polyhedron();
+    let cuboid = s.shape.as_cuboid();
     let vertices = posed.polytope();
     let faces = s.faces_at(link);
     let mut near: Vec<u32> = Vec::new();
@@ -1460,6 +1532,18 @@ pub(super) fn manifold_contacts(
             continue;
         }
         if beyond_a_face(&faces, &t, prediction) {
+            continue;
+        }
+        if let Some(cuboid) = cuboid {
+            cuboid_triangle_contacts(&pose, cuboid, &t, prediction, |normal, x, y, gap| {
+                out.push(RawContact {
+                    object_point: to_point(y),
+                    hand_point: to_point(x),
+                    normal,
+                    triangle: object.triangle(id),
+                    separation: gap,
+                });
+            });
             continue;
         }
         // A fresh manifold each time: reusing one would make results history-dependent.

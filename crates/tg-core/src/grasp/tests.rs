@@ -2083,3 +2083,54 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    /// The box contact manifold (parry's separating axes, `patch`'s clipping) is parry's
+    /// `contact_manifold_cuboid_triangle` (points, separations and normal within 1e-9, in
+    /// parry's order) for a box near a triangle, from slightly overlapping to beyond the
+    /// prediction, over faces, edges and corners.
+    #[test]
+    fn the_box_manifold_is_parrys(
+        half in prop::array::uniform3(1e-3f64..2e-2),
+        angles in prop::array::uniform3(-3.2f64..3.2),
+        normal in prop::array::uniform2(-3.2f64..3.2),
+        gap in -1e-5f64..3e-4,
+        corners in prop::array::uniform3(prop::array::uniform2(-2e-2f64..2e-2)),
+        tilt in prop::array::uniform3(-2e-4f64..2e-4),
+    ) {
+        use parry3d_f64::math::{Pose as PPose, Rotation, Vector as PVec};
+        use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
+        use parry3d_f64::shape::{Cuboid, SupportMap, Triangle};
+        let cuboid = Cuboid::new(PVec::new(half[0], half[1], half[2]));
+        let pose = PPose::from_parts(
+            PVec::new(0.01, -0.02, 0.03),
+            Rotation::from_rotation_x(angles[0]) * Rotation::from_rotation_y(angles[1]) * Rotation::from_rotation_z(angles[2]),
+        );
+        // A triangle `gap` below the box's lowest point along a random direction.
+        let n = PVec::new(normal[0].cos() * normal[1].cos(), normal[0].sin() * normal[1].cos(), normal[1].sin());
+        let low = pose * cuboid.local_support_point(pose.rotation.inverse() * -n);
+        let (e1, e2) = n.any_orthonormal_pair();
+        let at = |k: usize| low - n * (gap + tilt[k]) + e1 * corners[k][0] + e2 * corners[k][1];
+        let tri = Triangle::new(at(0), at(1), at(2));
+        prop_assume!(tri.normal().is_some());
+        let mut mine = Vec::new();
+        parry::cuboid_triangle_contacts(&pose, &cuboid, &tri, TAU, |normal, x, y, g| {
+            mine.push((normal, x, y, g));
+        });
+        let mut theirs: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
+        DefaultQueryDispatcher
+            .contact_manifold_convex_convex(&pose.inverse(), &cuboid, &tri, None, None, TAU, &mut theirs)
+            .unwrap();
+        let theirs_n = (pose.rotation * theirs.local_n1).normalize();
+        let kept: Vec<_> = theirs.points.iter().filter(|p| p.dist < TAU).collect();
+        prop_assert_eq!(mine.len(), kept.len(), "{:?} vs {:?}", mine, kept);
+        for ((normal, x, y, g), q) in mine.iter().zip(&kept) {
+            prop_assert!((*x - pose * q.local_p1).length() < 1e-9, "{x:?} vs {q:?}");
+            prop_assert!((*y - q.local_p2).length() < 1e-9, "{y:?} vs {q:?}");
+            prop_assert!((g - q.dist).abs() < 1e-9, "{g} vs {q:?}");
+            prop_assert!((parry::to_vec(normal) - theirs_n).length() < 1e-9, "{normal:?} vs {theirs_n:?}");
+        }
+    }
+}
