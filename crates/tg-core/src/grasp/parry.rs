@@ -701,8 +701,9 @@ pub(super) fn hull_triangle_manifold(
 }
 
 /// Corners a posed shape keeps on the stack (a Barrett hull has 16; larger URDF hulls
-/// spill to the heap).
-const STACK_CORNERS: usize = 32;
+/// spill to the heap). Every query builds one and moves it, so it is no larger than
+/// needed: 16 rather than 32 saved 0.2-0.3% of the instructions per grasp.
+const STACK_CORNERS: usize = 16;
 
 /// A link shape's vertices (box or hull corners) in the object frame, computed once per
 /// query for its bounds and the vertex GJK: on the stack when they fit, else on the heap.
@@ -1513,7 +1514,8 @@ pub(super) fn manifold_contacts(
     let cuboid = s.shape.as_cuboid();
     let vertices = posed.polytope();
     let faces = s.faces_at(link);
-    let mut near: Vec<u32> = Vec::new();
+    // Room for a touching link's usual candidates, so the pushes rarely reallocate.
+    let mut near: Vec<u32> = Vec::with_capacity(256);
     object.tree.for_each_near(
         |node| extents.gap_to_node(node, prediction) < prediction,
         |id| near.push(id),
