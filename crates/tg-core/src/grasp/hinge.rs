@@ -93,7 +93,40 @@ fn turn_key(a: P2, b: P2) -> f64 {
     }
 }
 
+/// The turn of key `key` (see [`turn_key`]; infinite for an infinite key): the inverse
+/// of the key, for the few turns a search reports rather than compares.
+fn key_turn(key: f64) -> f64 {
+    if key.is_nan() || key >= 4.0 {
+        return f64::INFINITY;
+    }
+    let key = key.max(0.0);
+    // The key's sine and cosine scaled to a 1-norm of one, by its quarter.
+    let (sin, cos) = if key <= 1.0 {
+        (key, 1.0 - key)
+    } else if key < 3.0 {
+        let q = 2.0 - key;
+        (q, -(1.0 - q.abs()))
+    } else {
+        let q = key - 4.0;
+        (q, 1.0 - q.abs())
+    };
+    turn(P2::new(1.0, 0.0), P2::new(cos, sin))
+}
+
+/// The key (see [`turn_key`]) of the turn `angle` (rad): infinite from a full turn on.
+fn angle_key(angle: f64) -> f64 {
+    if angle.is_nan() || angle >= TAU {
+        return f64::INFINITY;
+    }
+    if angle <= 0.0 {
+        return 0.0;
+    }
+    let (sin, cos) = angle.sin_cos();
+    turn_key(P2::new(1.0, 0.0), P2::new(cos, sin))
+}
+
 /// The least of turns offered as direction pairs `(a, b)` (see [`turn`]), infinite if none.
+/// Searches compare their keys; only the turn they report pays for an `atan2`.
 #[derive(Debug, Clone, Copy)]
 struct LeastTurn {
     key: f64,
@@ -105,6 +138,15 @@ impl LeastTurn {
         Self {
             key: f64::INFINITY,
             pair: None,
+        }
+    }
+
+    /// No turn at all (the shapes are not proven apart now).
+    fn zero() -> Self {
+        let a = P2::new(1.0, 0.0);
+        Self {
+            key: 0.0,
+            pair: Some((a, a)),
         }
     }
 
@@ -355,18 +397,18 @@ impl Frame<'_> {
 
     /// The first turn at which the polygon comes within the gap of the disk of radius `rho`
     /// about `c` (plane) whose heights span `z0..z1`: within the gap grown by `rho` of `c`.
-    fn disk_turn(&self, c: P2, rho: f64, z0: f64, z1: f64) -> f64 {
+    fn disk_turn(&self, c: P2, rho: f64, z0: f64, z1: f64) -> LeastTurn {
         if z1 < self.zlo || z0 > self.zhi || c.norm2().sqrt() - rho > self.reach {
-            return f64::INFINITY;
+            return LeastTurn::new();
         }
-        first_turn(self.side, &[c], &[], self.grow + rho) * SHORTEN
+        first_turn(self.side, &[c], &[], self.grow + rho)
     }
 
     /// The node bound: the smallest of the disks holding its axis-aligned box, its
     /// oriented box and the ball of its cap (where it keeps one; the ball, tighter on a
     /// doubly curved patch, took 3.1% of the instructions per grasp off on the sphere,
     /// within 0.3% either way on the mug, hammer and wine bottle).
-    fn node_turn(&self, node: &Node) -> f64 {
+    fn node_turn(&self, node: &Node) -> LeastTurn {
         let c = (node.mins + node.maxs) * 0.5;
         let h = (node.maxs - node.mins) * 0.5;
         let mut centre = c;
@@ -403,8 +445,8 @@ impl Frame<'_> {
 
     /// The first turn at which the polygon comes within the gap of triangle `t` cut to
     /// the height range (0 when not proven apart now, infinite if never), or a lower bound
-    /// on it when that is at least `cut`.
-    fn triangle_turn(&self, t: &[Vector; 3], cut: f64) -> Visit {
+    /// on it when that is at least the key `cut` (then with `false`).
+    fn triangle_turn(&self, t: &[Vector; 3], cut: f64) -> (bool, LeastTurn) {
         let mut pts = [P2::new(0.0, 0.0); 3];
         let mut zs = [0.0; 3];
         for (k, x) in t.iter().enumerate() {
@@ -425,11 +467,11 @@ impl Frame<'_> {
             .fold(0.0, f64::max)
             .sqrt();
         let cheap = self.disk_turn(c, rho, z0, z1);
-        if cheap >= cut {
-            return Visit::AtLeast(cheap);
+        if cheap.key >= cut {
+            return (false, cheap);
         }
         let Some(q) = clip(&pts, &zs, self.zlo, self.zhi) else {
-            return Visit::AtLeast(f64::INFINITY);
+            return (false, LeastTurn::new());
         };
         let mut q_edges = [Edge::ZERO; 5];
         let mut count = 0;
@@ -439,7 +481,7 @@ impl Frame<'_> {
             count += 1;
         }
         let q_edges = q_edges.get(..count).unwrap_or(&[]);
-        Visit::Cost(first_turn(self.side, corners, q_edges, self.grow) * SHORTEN)
+        (true, first_turn(self.side, corners, q_edges, self.grow))
     }
 }
 
@@ -532,9 +574,9 @@ fn separated(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> bool {
 /// The first counter-clockwise turn of the side's polygon at which it comes within `gap`
 /// of the fixed convex polygon `q` (counter-clockwise, with its edges `q_edges`); 0 unless
 /// proven apart now.
-fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> f64 {
+fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> LeastTurn {
     if !separated(side, q, q_edges, gap) {
-        return 0.0;
+        return LeastTurn::zero();
     }
     let mut best = LeastTurn::new();
     // Per corner of q: its squared radius, its direction and half the reciprocal radius.
@@ -575,7 +617,7 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> f64 {
             best.offer(p, at);
         }
     }
-    best.turn()
+    best
 }
 
 /// The least turn (rad, at most `limit`) before the link of `profile`, its frame at
@@ -623,27 +665,50 @@ pub(super) fn least_turn(
         grow: profile.grow,
         reach: profile.reach,
     };
-    let level = |b: f64| {
+    // The search compares turn keys (monotone in the turn); the pruning level is set on
+    // turns, so it is converted at each new best, where the triangle tests reuse it.
+    let level = |key: f64| {
+        let b = key_turn(key);
         if b < least {
             f64::NEG_INFINITY
         } else {
-            (0.9 * b).min(b - 0.5 * least).max(least)
+            angle_key((0.9 * b).min(b - 0.5 * least).max(least))
         }
     };
+    let cut = std::cell::Cell::new((f64::NAN, f64::NAN));
+    let best_turn = std::cell::Cell::new(None);
     let found = tree.find_best(
-        limit,
+        angle_key(limit),
         level,
-        |node, _| frame.node_turn(node),
-        |id, best| match corners(id) {
-            Some(t) => frame.triangle_turn(&t, level(best)),
-            None => Visit::AtLeast(f64::INFINITY),
+        |node, _| frame.node_turn(node).key,
+        |id, best| {
+            let Some(t) = corners(id) else {
+                return Visit::AtLeast(f64::INFINITY);
+            };
+            let (at, key) = cut.get();
+            let key = if at == best {
+                key
+            } else {
+                let key = level(best);
+                cut.set((best, key));
+                key
+            };
+            match frame.triangle_turn(&t, key) {
+                (true, turn) => {
+                    if turn.key < best {
+                        best_turn.set(Some(turn));
+                    }
+                    Visit::Cost(turn.key)
+                }
+                (false, bound) => Visit::AtLeast(bound.key),
+            }
         },
     );
-    let angle = found
+    let best = found
         .best
-        .map_or(limit, |(_, a)| a)
-        .min(found.skipped)
-        .min(limit);
+        .and(best_turn.get())
+        .map_or(limit, |turn| turn.turn() * SHORTEN);
+    let angle = best.min(key_turn(found.skipped) * SHORTEN).min(limit);
     (angle.max(0.0), found.best.map(|(t, _)| t))
 }
 
@@ -721,7 +786,7 @@ mod tests {
         ) {
             let side = Side::new(&link);
             let q = hull(&tri);
-            let turn = first_turn(&side, &q, &edges(&q).collect::<Vec<_>>(), gap);
+            let turn = first_turn(&side, &q, &edges(&q).collect::<Vec<_>>(), gap).turn();
             let steps = if turn > 0.0 { 4000 } else { 0 };
             let end = if turn.is_finite() { turn } else { TAU };
             // Never within the gap before the turn found.
@@ -751,6 +816,11 @@ mod tests {
             });
             for (t, key) in turns {
                 prop_assert!((0.0..4.0).contains(&key), "key {key} of turn {t}");
+                // The key's inverse gives the turn back, and the turn the key.
+                let back = key_turn(key);
+                prop_assert!((back - t).abs() < 1e-12 || (back - t).abs() > TAU - 1e-12, "{back} from {key} of {t}");
+                let again = angle_key(t);
+                prop_assert!((again - key).abs() < 1e-12 || (again - key).abs() > 4.0 - 1e-12, "{again} for {t}, {key}");
             }
             let [(t0, k0), (t1, k1)] = turns;
             // Apart by more than round-off, the keys order the turns the same way.
@@ -788,14 +858,15 @@ mod tests {
             Some((a, b)) => checked(frame, tree, tris, a).min(checked(frame, tree, tris, b)),
             None => node
                 .leaf()
-                .map(
-                    |k| match frame.triangle_turn(&tris[tree.order[k] as usize], f64::INFINITY) {
-                        Visit::Cost(c) | Visit::AtLeast(c) => c,
-                    },
-                )
+                .map(|k| {
+                    frame
+                        .triangle_turn(&tris[tree.order[k] as usize], f64::INFINITY)
+                        .1
+                        .turn()
+                })
                 .fold(f64::INFINITY, f64::min),
         };
-        let bound = frame.node_turn(node);
+        let bound = frame.node_turn(node).turn();
         assert!(
             bound <= least,
             "node {id}: bound {bound} > least turn {least}"
@@ -877,7 +948,7 @@ mod tests {
         ];
         let want = 0.6 - ((0.012 + gap) / 0.05f64).asin();
         let q = hull(&q);
-        let got = first_turn(&side, &q, &edges(&q).collect::<Vec<_>>(), gap);
+        let got = first_turn(&side, &q, &edges(&q).collect::<Vec<_>>(), gap).turn();
         assert!((got - want).abs() < 1e-12, "{got} vs {want}");
     }
 
