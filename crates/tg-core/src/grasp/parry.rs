@@ -767,20 +767,6 @@ fn reciprocal(v: f64) -> f64 {
     if v == 0.0 { 0.0 } else { 1.0 / v }
 }
 
-/// Combines slab windows into the earliest possible time of contact (`f64::MAX`: never).
-fn entry_time(windows: impl Iterator<Item = (f64, f64)>) -> f64 {
-    let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
-    for (a, b) in windows {
-        enter = above(enter, a);
-        leave = below(leave, b);
-    }
-    if enter <= leave && !enter.is_nan() {
-        enter
-    } else {
-        f64::MAX
-    }
-}
-
 /// Separating-axis bounds of one convex shape: its extent along the world axes and its
 /// own frame's axes. The gap between two sets' extents along any unit axis is a lower
 /// bound on their distance, and the shape's own axes make it tight for its faces, where
@@ -1008,6 +994,8 @@ impl<'a> Extents<'a> {
 /// divisions.
 struct Sweep {
     axes: [Vector; 7],
+    /// The axes' absolute components, for a box's reach along them.
+    abs_axes: [Vector; 7],
     lo: [f64; 7],
     hi: [f64; 7],
     speed: [f64; 7],
@@ -1023,6 +1011,7 @@ impl Sweep {
         let speed: [f64; 7] = std::array::from_fn(|k| vel.dot(extents.axes[k]));
         Self {
             axes: extents.axes,
+            abs_axes: extents.axes.map(Vector::abs),
             lo: std::array::from_fn(|k| extents.lo[k] - gap),
             hi: std::array::from_fn(|k| extents.hi[k] + gap),
             speed,
@@ -1057,14 +1046,25 @@ impl Sweep {
         }
         let c = (mins + maxs) * 0.5;
         let h = (maxs - mins) * 0.5;
-        entry_time(
-            std::iter::once((enter, leave)).chain((3..self.count).map(|k| {
-                let u = self.axes[k];
-                let reach = h.x * u.x.abs() + h.y * u.y.abs() + h.z * u.z.abs();
-                let mid = c.dot(u);
-                self.window(k, mid - reach, mid + reach)
-            })),
-        )
+        // Each axis can only raise the entry or lower the exit, so the first that settles
+        // the box (empty window, or entry past the best) ends it: a pruned box returns a
+        // bound still at least the best, and a kept one the same value as taking all.
+        for k in 3..self.count {
+            let u = self.axes[k];
+            let a = self.abs_axes[k];
+            let reach = h.x * a.x + h.y * a.y + h.z * a.z;
+            let mid = c.dot(u);
+            let (a, b) = self.window(k, mid - reach, mid + reach);
+            enter = above(enter, a);
+            leave = below(leave, b);
+            if enter > leave || enter.is_nan() {
+                return f64::MAX;
+            }
+            if enter >= best {
+                return enter;
+            }
+        }
+        enter
     }
 
     /// A lower bound on when the shape comes within the gap of the triangle; its normal
