@@ -1293,14 +1293,22 @@ impl<'a> CloseState<'a> {
                     .map(|(rate, axis, origin)| rate * (axis.cross(&(p - origin)).norm() + pad))
                     .sum::<f64>()
             };
-            let own_dist = |k: usize| own.and_then(|o| o.dist.get(k)).copied().unwrap_or(0.0);
+            let dists = own.map_or(&[][..], |o| o.dist.as_slice());
+            let own_dist = |k: usize| dists.get(k).copied().unwrap_or(0.0);
             let shapes = self.sim.shapes.get(l).map_or(&[][..], |s| s.as_slice());
-            for (k, (p, pad)) in shapes
-                .iter()
-                .flat_map(LinkShape::bounding_points)
-                .enumerate()
-            {
-                now = now.max(speed_at(&p, pad) + own_rate * own_dist(k));
+            // The bounding points in order (see `LinkShape::bounding_points`), k their index.
+            let mut k = 0;
+            for s in shapes {
+                if s.corners.is_empty() {
+                    now = now.max(speed_at(&s.centre, s.radius) + own_rate * own_dist(k));
+                    k += 1;
+                    continue;
+                }
+                for c in &s.corners {
+                    let v = speed_at(c, 0.0) + own_rate * own_dist(k);
+                    now = if v > now { v } else { now };
+                    k += 1;
+                }
             }
         }
         // Round-off in the distances must not make the bound fall short.
@@ -1677,10 +1685,24 @@ impl<'a> CloseState<'a> {
         let local = pose.rotation.inverse_transform_vector(w);
         let offset = pose.translation.vector.dot(w);
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (p, pad) in shapes.iter().flat_map(LinkShape::bounding_points) {
-            let h = p.coords.dot(&local) + offset;
-            lo = lo.min(h - pad);
-            hi = hi.max(h + pad);
+        for s in shapes {
+            if s.corners.is_empty() {
+                // A round shape: its bounding sphere (see `LinkShape::bounding_points`).
+                let h = s.centre.coords.dot(&local) + offset;
+                lo = lo.min(h - s.radius);
+                hi = hi.max(h + s.radius);
+                continue;
+            }
+            // The corners' range, offset once: adding the offset is monotone, so this is
+            // the range of the offset projections exactly. Plain selects: no NaN here.
+            let (mut a, mut b) = (f64::INFINITY, f64::NEG_INFINITY);
+            for c in &s.corners {
+                let h = c.coords.dot(&local);
+                a = if h < a { h } else { a };
+                b = if h > b { h } else { b };
+            }
+            lo = lo.min(a + offset);
+            hi = hi.max(b + offset);
         }
         (lo, hi)
     }
