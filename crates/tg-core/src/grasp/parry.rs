@@ -844,20 +844,31 @@ impl<'a> Extents<'a> {
             hi: [0.0; 7],
             count,
         };
+        // Along the world axes a hull's extent is its vertices' box, in one pass.
+        let hull_box = (out.cuboid.is_none() && !vertices.is_empty()).then(|| {
+            let (mut lo, mut hi) = (Vector::INFINITY, Vector::NEG_INFINITY);
+            for v in vertices {
+                lo = Vector::new(
+                    if v.x < lo.x { v.x } else { lo.x },
+                    if v.y < lo.y { v.y } else { lo.y },
+                    if v.z < lo.z { v.z } else { lo.z },
+                );
+                hi = Vector::new(
+                    if v.x > hi.x { v.x } else { hi.x },
+                    if v.y > hi.y { v.y } else { hi.y },
+                    if v.z > hi.z { v.z } else { hi.z },
+                );
+            }
+            (lo, hi)
+        });
         for (k, &u) in axes.iter().enumerate().take(count) {
             let (lo, hi) = if out.cuboid.is_some() {
                 out.project(shape, pose, u)
             } else if (3..6).contains(&k) {
                 // A shape's local box is its exact extent along its own axes.
                 out.project_box(u)
-            } else if k < 3 && !vertices.is_empty() {
-                // Along a world axis a vertex's projection is its coordinate.
-                vertices
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                        let h = v[k];
-                        (if h < lo { h } else { lo }, if h > hi { h } else { hi })
-                    })
+            } else if let (true, Some((lo, hi))) = (k < 3, hull_box) {
+                (lo[k], hi[k])
             } else {
                 out.project(shape, pose, u)
             };
