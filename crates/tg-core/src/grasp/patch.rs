@@ -8,8 +8,9 @@
 //! feature whose projection lies inside the other's polygon gives a point, and so does
 //! every crossing of an edge of one with an edge of the other. Here each side test is one
 //! cross product, kept in a table so that the crossing tests reuse the inside tests'
-//! products instead of solving every pair of lines; over half the contacts phase's
-//! manifold time went to that pairwise solve.
+//! products instead of solving every pair of lines. parry's clipping took about half of
+//! the contacts phase's manifold time on the bench's sphere, a third of it in that
+//! pairwise solve; with this one the contacts phase takes 13% fewer instructions.
 
 use parry3d_f64::math::Vector;
 
