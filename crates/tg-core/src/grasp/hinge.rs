@@ -401,7 +401,7 @@ impl Frame<'_> {
         if z1 < self.zlo || z0 > self.zhi || c.norm2().sqrt() - rho > self.reach {
             return LeastTurn::new();
         }
-        first_turn(self.side, &[c], &[], self.grow + rho)
+        point_turn(self.side, c, self.grow + rho)
     }
 
     /// The node bound: the smallest of the disks holding its axis-aligned box, its
@@ -579,24 +579,11 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> LeastTurn {
         return LeastTurn::zero();
     }
     let mut best = LeastTurn::new();
-    // Per corner of q: its squared radius, its direction and half the reciprocal radius.
-    let mut corners = [(P2::new(0.0, 0.0), 0.0, P2::new(0.0, 0.0), 0.0); 5];
-    let mut count = 0;
+    // Per corner of q: its disk's data (see `Disk`), for the polygon's vertices below.
+    let mut corners = [None; 5];
     for (&x, slot) in q.iter().zip(corners.iter_mut()) {
-        let r2 = x.norm2();
-        // A corner of q, seen from the turning polygon, runs clockwise into an edge's band.
-        for e in &side.entered {
-            if let Some(at) = e.entry(r2, gap, false) {
-                best.offer(at, x);
-            }
-        }
-        if r2 > 0.0 {
-            let inv = 1.0 / r2.sqrt();
-            *slot = (x, r2, P2::new(x.x * inv, x.y * inv), 0.5 * inv);
-            count += 1;
-        }
+        *slot = corner_events(side, x, gap, &mut best);
     }
-    let corners = corners.get(..count).unwrap_or(&[]);
     // A polygon vertex runs counter-clockwise into a band along an edge of q or the disk
     // about a corner of q.
     for &(p, r2) in &side.leading {
@@ -605,19 +592,74 @@ fn first_turn(side: &Side, q: &[P2], q_edges: &[Edge], gap: f64) -> LeastTurn {
                 best.offer(p, at);
             }
         }
-        for &(_, rho2, dir, half_inv) in corners {
-            let a = (r2 + rho2 - gap * gap) * half_inv;
-            let b2 = r2 - a * a;
-            if b2 < 0.0 {
-                continue;
-            }
-            let b = b2.sqrt();
-            // The clockwise end of the arc within the disk: where a counter-clockwise run enters.
-            let at = P2::new(a * dir.x + b * dir.y, a * dir.y - b * dir.x);
-            best.offer(p, at);
+        for disk in corners.iter().flatten() {
+            disk.offer(p, r2, gap, &mut best);
         }
     }
     best
+}
+
+/// [`first_turn`] for a lone point `x` (the centre of a node's or triangle's bounding
+/// disk, the gap grown by its radius): the same events in the same order, without the
+/// loops over a polygon's corners and edges.
+fn point_turn(side: &Side, x: P2, gap: f64) -> LeastTurn {
+    if !side.edges.iter().any(|e| e.n.dot(x) - e.h > gap) {
+        return LeastTurn::zero();
+    }
+    let mut best = LeastTurn::new();
+    if let Some(disk) = corner_events(side, x, gap, &mut best) {
+        for &(p, r2) in &side.leading {
+            disk.offer(p, r2, gap, &mut best);
+        }
+    }
+    best
+}
+
+/// A corner of the fixed polygon, for the events of the polygon's vertices entering the
+/// gap-wide disk about it: the corner, its squared radius, its direction and half the
+/// reciprocal radius.
+#[derive(Debug, Clone, Copy)]
+struct Disk {
+    rho2: f64,
+    dir: P2,
+    half_inv: f64,
+}
+
+impl Disk {
+    /// Offers the turn at which the polygon vertex `p` (squared radius `r2`), running
+    /// counter-clockwise, enters the disk, if its circle meets it.
+    fn offer(&self, p: P2, r2: f64, gap: f64, best: &mut LeastTurn) {
+        let a = (r2 + self.rho2 - gap * gap) * self.half_inv;
+        let b2 = r2 - a * a;
+        if b2 < 0.0 {
+            return;
+        }
+        let b = b2.sqrt();
+        let dir = self.dir;
+        // The clockwise end of the arc within the disk: where a counter-clockwise run enters.
+        let at = P2::new(a * dir.x + b * dir.y, a * dir.y - b * dir.x);
+        best.offer(p, at);
+    }
+}
+
+/// Offers the turns at which corner `x` of the fixed polygon, seen from the turning one
+/// (running clockwise), enters the band of one of its edges; returns the corner's disk
+/// for the vertex events (none at the origin, which does not move).
+fn corner_events(side: &Side, x: P2, gap: f64, best: &mut LeastTurn) -> Option<Disk> {
+    let r2 = x.norm2();
+    for e in &side.entered {
+        if let Some(at) = e.entry(r2, gap, false) {
+            best.offer(at, x);
+        }
+    }
+    (r2 > 0.0).then(|| {
+        let inv = 1.0 / r2.sqrt();
+        Disk {
+            rho2: r2,
+            dir: P2::new(x.x * inv, x.y * inv),
+            half_inv: 0.5 * inv,
+        }
+    })
 }
 
 /// The least turn (rad, at most `limit`) before the link of `profile`, its frame at
@@ -800,6 +842,19 @@ mod tests {
                 let d = polygon_distance(&rotated(&side.poly, turn), &q);
                 prop_assert!(d <= gap + 1e-9, "at {turn}: {d} > {gap}");
             }
+        }
+
+        #[test]
+        fn a_lone_points_turn_is_the_general_one(
+            link in pts(6, -0.03, 0.08),
+            x in (-0.1f64..0.1, -0.1f64..0.1),
+            gap in 0.0f64..0.004,
+        ) {
+            let side = Side::new(&link);
+            let x = P2::new(x.0, x.1);
+            let (a, b) = (point_turn(&side, x, gap), first_turn(&side, &[x], &[], gap));
+            prop_assert_eq!(a.key.to_bits(), b.key.to_bits());
+            prop_assert_eq!(a.turn().to_bits(), b.turn().to_bits());
         }
 
         #[test]
