@@ -93,11 +93,14 @@
 //! extent along a finger's plane normal and a finger link's along its own kept from the
 //! start of closing (1.1-1.7%), the links' lever speeds kept from one frozen joint to the
 //! next (1.8-1.9%), one codegen unit for tg-core and parry (1.35%), and the nodes'
-//! oriented boxes kept as centre and half extents (0.6-1.2%); and then 2.42 M to 2.23 M
-//! (7.6%): the contacts' own feature clipping (`patch`, 3.7% on the sphere), the hinge
-//! search on turn keys without an `atan2` per bound (0.6-1.9%), the approach's box bound
+//! oriented boxes kept as centre and half extents (0.6-1.2%); and then 2.42 M to 2.14 M
+//! (11.5%): the contacts' own feature clipping (`patch`, 3.7% on the sphere), the hinge
+//! search on turn keys without an `atan2` per bound (0.6-1.9%) and with a lone-point
+//! routine for its disk bounds (0.5-1.7%), link extents and speed bounds walking the
+//! corners directly instead of an iterator chain (2.1-2.8%), the approach's box bound
 //! stopping at its first settling axis (0.2-1.0%) and its triangles' normal axis tried
-//! last (0.1-0.6%), and fewer moves and reallocations of per-query buffers (0.5-0.7%).
+//! last (0.1-0.6%), and fewer moves and reallocations of per-query buffers and passes
+//! over a hull's vertices (0.9-1.0%).
 //! An approach search over the surface tree instead of parry's BVH took 5% off on the
 //! sphere but cost 0.5-1.1% on every other object measured, so it was left out. Where the figures were
 //! taken (a Barrett grasp on the 10k-triangle sphere, measured with throwaway timers on
