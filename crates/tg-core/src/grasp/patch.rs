@@ -219,7 +219,7 @@ mod tests {
             dir in prop::array::uniform3(-1.0f64..1.0),
         ) {
             // Parry clips two edges with its own routine; that case is not ours.
-            prop_assume!(!(k == 2 && m == 2));
+            let m = if k == 2 && m == 2 { 3 } else { m };
             let Some(n) = v3(dir).try_normalize() else { return Ok(()) };
             let a = &seed_a[..k];
             let b: Vec<Vector> = seed_b[..m].iter().map(|p| *p + n * 0.003).collect();

@@ -2017,8 +2017,9 @@ proptest! {
 
     /// The hull contact manifold built on the vertex GJK is parry's (points, separations
     /// and normal within 1e-9) for the Barrett distal hull near a triangle, from
-    /// touching to beyond the prediction, whatever direction GJK starts from; where it
-    /// declines, the shapes touch.
+    /// touching to beyond the prediction, whatever direction GJK starts from, unless the
+    /// directions pick different tied features (then the same contacts after merging);
+    /// where it declines, the shapes touch.
     #[test]
     fn the_hull_manifold_is_parrys(
         angles in prop::array::uniform3(-3.2f64..3.2),
@@ -2065,21 +2066,34 @@ proptest! {
         }
         let kept = |m: &ContactManifold<(), ()>| m.points.iter().filter(|p| p.dist < TAU).copied().collect::<Vec<_>>();
         let (a, b) = (kept(&mine), kept(&theirs));
+        if !a.is_empty() {
+            prop_assert!((mine.local_n1 - theirs.local_n1).length() < 1e-9);
+        }
+        // Where the two directions (equal to 1e-9) still pick different hull features,
+        // the features tie along them (a face edge-on to the direction: its two sides
+        // differ by round-off), and either is a valid patch: then each point need only
+        // lie within the merge radius of one of the other on both bodies, which the
+        // caller's duplicate merging makes the same contact.
+        use parry3d_f64::shape::{PolygonalFeature, PolygonalFeatureMap};
+        let feature = |n: PVec| {
+            let mut f = PolygonalFeature::default();
+            hull.local_support_feature(n, &mut f);
+            f.fid
+        };
+        let tied = feature(mine.local_n1) != feature(theirs.local_n1);
+        let (reach, apart) = if tied { (DEFAULT_MERGE_RADIUS, TAU) } else { (1e-9, 1e-9) };
         // The same points (a degenerate feature pair may repeat one a different number
         // of times, which the caller's duplicate merging removes).
         let near = |p: &parry3d_f64::query::TrackedContact<()>, q: &parry3d_f64::query::TrackedContact<()>| {
-            (p.local_p1 - q.local_p1).length() < 1e-9
-                && (p.local_p2 - q.local_p2).length() < 1e-9
-                && (p.dist - q.dist).abs() < 1e-9
+            (p.local_p1 - q.local_p1).length() < reach
+                && (p.local_p2 - q.local_p2).length() < reach
+                && (p.dist - q.dist).abs() < apart
         };
         for p in &a {
-            prop_assert!(b.iter().any(|q| near(p, q)), "{p:?} not in parry's {b:?}");
+            prop_assert!(b.iter().any(|q| near(p, q)), "{p:?} not in parry's {b:?} (tied {tied})");
         }
         for q in &b {
-            prop_assert!(a.iter().any(|p| near(p, q)), "parry's {q:?} not in {a:?}");
-        }
-        if !a.is_empty() {
-            prop_assert!((mine.local_n1 - theirs.local_n1).length() < 1e-9);
+            prop_assert!(a.iter().any(|p| near(p, q)), "parry's {q:?} not in {a:?} (tied {tied})");
         }
     }
 }
