@@ -1043,17 +1043,12 @@ impl Sweep {
     /// (`f64::MAX`: never), or any value of at least `best` once it is clear the box
     /// cannot beat it. The world axes, first, take the box's own bounds.
     fn entry_time_box(&self, mins: Vector, maxs: Vector, best: f64) -> f64 {
-        let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+        let mut w = Windows::new();
         for k in 0..3.min(self.count) {
-            let (a, b) = self.window(k, mins[k], maxs[k]);
-            enter = above(enter, a);
-            leave = below(leave, b);
+            w.meet(self.window(k, mins[k], maxs[k]));
         }
-        if enter > leave || enter.is_nan() {
-            return f64::MAX;
-        }
-        if enter >= best {
-            return enter;
+        if let Some(t) = w.settled(best) {
+            return t;
         }
         let c = (mins + maxs) * 0.5;
         let h = (maxs - mins) * 0.5;
@@ -1065,17 +1060,12 @@ impl Sweep {
             let a = self.abs_axes[k];
             let reach = h.x * a.x + h.y * a.y + h.z * a.z;
             let mid = c.dot(u);
-            let (a, b) = self.window(k, mid - reach, mid + reach);
-            enter = above(enter, a);
-            leave = below(leave, b);
-            if enter > leave || enter.is_nan() {
-                return f64::MAX;
-            }
-            if enter >= best {
-                return enter;
+            w.meet(self.window(k, mid - reach, mid + reach));
+            if let Some(t) = w.settled(best) {
+                return t;
             }
         }
-        enter
+        w.enter
     }
 
     /// A lower bound on when the shape comes within the gap of the triangle; its normal
@@ -1092,32 +1082,70 @@ impl Sweep {
         vel: Vector,
         best: f64,
     ) -> f64 {
-        let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+        let mut w = Windows::new();
         for k in 0..self.count {
             let u = self.axes[k];
             let (pa, pb, pc) = (t.a.dot(u), t.b.dot(u), t.c.dot(u));
-            let (a, b) = self.window(k, below(below(pa, pb), pc), above(above(pa, pb), pc));
-            enter = above(enter, a);
-            leave = below(leave, b);
+            w.meet(self.window(k, below(below(pa, pb), pc), above(above(pa, pb), pc)));
         }
-        if enter > leave || enter.is_nan() {
-            return f64::MAX;
-        }
-        if enter >= best {
-            return enter;
+        if let Some(t) = w.settled(best) {
+            return t;
         }
         if let Some((n, offset)) = plane {
             let gap = self.gap;
             let (lo, hi) = extents.project(support, pose, n);
             let v = vel.dot(n);
-            let (a, b) = slab_window(lo - gap, hi + gap, v, reciprocal(v), offset, offset);
-            enter = above(enter, a);
-            leave = below(leave, b);
-            if enter > leave || enter.is_nan() {
+            w.meet(slab_window(
+                lo - gap,
+                hi + gap,
+                v,
+                reciprocal(v),
+                offset,
+                offset,
+            ));
+            if w.empty() {
                 return f64::MAX;
             }
         }
-        enter
+        w.enter
+    }
+}
+
+/// The intersection of slab windows met so far: the latest entry and earliest exit.
+struct Windows {
+    enter: f64,
+    leave: f64,
+}
+
+impl Windows {
+    fn new() -> Self {
+        Self {
+            enter: 0.0,
+            leave: f64::INFINITY,
+        }
+    }
+
+    /// Narrows to the window `(enter, leave)`.
+    fn meet(&mut self, (a, b): (f64, f64)) {
+        self.enter = above(self.enter, a);
+        self.leave = below(self.leave, b);
+    }
+
+    /// Whether no time is left in every window (never meets).
+    fn empty(&self) -> bool {
+        self.enter > self.leave || self.enter.is_nan()
+    }
+
+    /// The bound once it is settled: `f64::MAX` when empty, the entry once it reaches
+    /// `best`; `None` while more windows could still matter.
+    fn settled(&self, best: f64) -> Option<f64> {
+        if self.empty() {
+            Some(f64::MAX)
+        } else if self.enter >= best {
+            Some(self.enter)
+        } else {
+            None
+        }
     }
 }
 

@@ -2136,7 +2136,7 @@ proptest! {
         let mut theirs: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
         DefaultQueryDispatcher
             .contact_manifold_convex_convex(&pose.inverse(), &cuboid, &tri, None, None, TAU, &mut theirs)
-            .unwrap();
+            .map_err(|e| TestCaseError::fail(format!("parry's box manifold: {e:?}")))?;
         let theirs_n = (pose.rotation * theirs.local_n1).normalize();
         let kept: Vec<_> = theirs.points.iter().filter(|p| p.dist < TAU).collect();
         prop_assert_eq!(mine.len(), kept.len(), "{:?} vs {:?}", mine, kept);
