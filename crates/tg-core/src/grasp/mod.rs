@@ -1016,6 +1016,11 @@ struct Pair {
 }
 
 impl Pair {
+    /// Its due time while active, else infinity (never due).
+    fn due_if_active(&self) -> f64 {
+        if self.active { self.due } else { f64::INFINITY }
+    }
+
     /// The pair of link `a` and link `b` (the object when `None`), due at once.
     fn new(a: usize, b: Option<usize>) -> Self {
         Self {
@@ -1070,6 +1075,9 @@ struct CloseState<'a> {
     /// when one is (a DoF stops only once its joints are all held).
     speeds: Vec<f64>,
     pairs: Vec<Pair>,
+    /// Per pair, its due time while active, else infinity: the event loop's scan for the
+    /// next pair reads these instead of striding over the pairs.
+    dues: Vec<f64>,
     /// The link poses of the latest placements, see [`Self::poses_of`].
     kin: Placed,
     /// Per link, how it can move from the start of closing on (see [`Self::planar_axis`]).
@@ -1145,6 +1153,7 @@ impl<'a> CloseState<'a> {
             frozen: vec![None; joints.len()],
             speeds: Vec::new(),
             pairs: Vec::new(),
+            dues: Vec::new(),
             planes: Vec::new(),
             slabs: Vec::new(),
             kin: Placed {
@@ -1649,6 +1658,7 @@ impl<'a> CloseState<'a> {
             }
             pairs.push(pair);
         }
+        self.dues = pairs.iter().map(Pair::due_if_active).collect();
         self.pairs = pairs;
         Ok(())
     }
@@ -1826,9 +1836,7 @@ impl<'a> CloseState<'a> {
                     ..p
                 }
             };
-            if let Some(slot) = self.pairs.get_mut(k) {
-                *slot = updated;
-            }
+            self.set_pair(k, updated);
         }
     }
 
@@ -1890,6 +1898,33 @@ impl<'a> CloseState<'a> {
         }
     }
 
+    /// Replaces pair `k`, keeping its entry of `dues` in step.
+    fn set_pair(&mut self, k: usize, p: Pair) {
+        if let (Some(slot), Some(due)) = (self.pairs.get_mut(k), self.dues.get_mut(k)) {
+            *slot = p;
+            *due = p.due_if_active();
+        }
+    }
+
+    /// The active pair due first (the first of equals) and its due time.
+    fn next_pair(&self) -> Option<(f64, usize)> {
+        let (mut best, mut at) = (f64::INFINITY, usize::MAX);
+        for (k, &due) in self.dues.iter().enumerate() {
+            // Selects, not branches: which pair is due first changes from step to step.
+            let earlier = due < best;
+            best = if earlier { due } else { best };
+            at = if earlier { k } else { at };
+        }
+        if at != usize::MAX {
+            return Some((best, at));
+        }
+        // No finite due time: the first active pair (due at infinity), if any.
+        self.pairs
+            .iter()
+            .position(|p| p.active)
+            .and_then(|k| self.pairs.get(k).map(|p| (p.due, k)))
+    }
+
     /// Runs conservative advancement until nothing moves.
     fn run(&mut self) -> Result<(), GraspError> {
         self.init_pairs()?;
@@ -1905,12 +1940,7 @@ impl<'a> CloseState<'a> {
                     end = Some((span, d));
                 }
             }
-            let mut next: Option<(f64, usize)> = None;
-            for (k, p) in self.pairs.iter().enumerate() {
-                if p.active && next.is_none_or(|(t, _)| p.due < t) {
-                    next = Some((p.due, k));
-                }
-            }
+            let next = self.next_pair();
             let take_end = match (end, next) {
                 (None, None) => return Ok(()),
                 (Some((e, _)), Some((t, _))) => e <= t,
@@ -1958,18 +1988,19 @@ impl<'a> CloseState<'a> {
                 let least = SWEEP_MIN_STEP / self.pair_speed(&p);
                 if let Some((dt, tri)) = self.sweep_time(p.a, s, least) {
                     if dt >= least {
-                        if let Some(slot) = self.pairs.get_mut(k) {
-                            // Once: the link is near its first contact then, or nearly so,
-                            // and a second turn would cost more than the steps it saves.
-                            *slot = Pair {
+                        // Once: the link is near its first contact then, or nearly so,
+                        // and a second turn would cost more than the steps it saves.
+                        self.set_pair(
+                            k,
+                            Pair {
                                 s,
                                 due: s + dt,
                                 swept: true,
                                 sweep: false,
                                 tri: tri.or(p.tri),
                                 ..p
-                            };
-                        }
+                            },
+                        );
                         continue;
                     }
                     // Near now: distance steps from here on.
@@ -2015,8 +2046,9 @@ impl<'a> CloseState<'a> {
                         slab = t > dt;
                         dt = dt.max(t);
                     }
-                    if let Some(slot) = self.pairs.get_mut(k) {
-                        *slot = Pair {
+                    self.set_pair(
+                        k,
+                        Pair {
                             s,
                             d,
                             speed,
@@ -2026,18 +2058,12 @@ impl<'a> CloseState<'a> {
                             simplex: if tri.is_some() { simplex } else { p.simplex },
                             slab,
                             ..p
-                        };
-                    }
+                        },
+                    );
                 }
-                Some(_) => {
-                    if let Some(slot) = self.pairs.get_mut(k) {
-                        slot.active = false;
-                    }
-                }
+                Some(_) => self.set_pair(k, Pair { active: false, ..p }),
                 None => {
-                    if let Some(slot) = self.pairs.get_mut(k) {
-                        slot.active = false;
-                    }
+                    self.set_pair(k, Pair { active: false, ..p });
                     self.stop_link(p.a, s);
                     if let Some(b) = p.b {
                         self.stop_link(b, s);
