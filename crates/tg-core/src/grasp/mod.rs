@@ -129,7 +129,11 @@
 //! tessellated sphere (2.7% more instructions per grasp) and save 6-14% elsewhere (the
 //! built-in mug, wine bottle, hammer and screwdriver, the scanned mug and drill). A
 //! second turn per pair, or a search stopping farther short of the least turn than a
-//! tenth, cost more than they saved.
+//! tenth, cost more than they saved; but until it meets a triangle a search need only
+//! look within half of its limit (the turn to the DoF's end, often far past any
+//! contact): the distance steps finish a long turn that meets nothing early for less
+//! than the nodes out to 90% of it cost (wall time per Barrett grasp, median of
+//! `grasp_timing`: sphere -5%, mug -3.5%, wine bottle -2.3%, hammer -0.3%).
 //! The surface tree's slabs, the warm start, the hint axis updated by each better
 //! triangle and the relaxed bounds keep the searches short. A hull's face planes rule
 //! a triangle out before its GJK where one proves it at least the best distance away

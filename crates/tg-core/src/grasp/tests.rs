@@ -1317,7 +1317,7 @@ fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
         .iter()
         .map(|n| joint(&sim, n))
         .collect();
-    let (mut timed, mut hits, mut near) = (0, 0, 0);
+    let (mut timed, mut hits, mut near, mut cut) = (0, 0, 0, 0);
     for mesh in &meshes {
         let (mapper, object) = unbiased_setup(mesh);
         for i in 0..12 {
@@ -1341,7 +1341,7 @@ fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
                 for l in links {
                     let poses = state.poses(0.0);
                     let start = object_distance(&sim, &object, &poses, l);
-                    let Some((dt, _)) = state.sweep_time(l, 0.0, 0.0) else {
+                    let Some((dt, tri)) = state.sweep_time(l, 0.0, 0.0) else {
                         continue;
                     };
                     if start <= 2.0 * target {
@@ -1359,8 +1359,17 @@ fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
                         );
                     }
                     // The search may stop a tenth short of the least turn; a little past
-                    // that a prism (the proximal box) must be within a millimetre.
-                    if dt < horizon {
+                    // that a prism (the proximal box) must be within a millimetre. A turn
+                    // that met no triangle in the first half of its limit ends there or
+                    // later (`hinge::least_turn`), short of any contact by design.
+                    if dt < horizon && tri.is_none() {
+                        cut += 1;
+                        assert!(
+                            dt >= 0.5 * horizon * (1.0 - 1e-6),
+                            "link {l} (hold {hold}): a turn meeting nothing ended at {dt} of {horizon}"
+                        );
+                    }
+                    if dt < horizon && tri.is_some() {
                         hits += 1;
                         let poses = state.poses((dt / 0.89).min(horizon));
                         if object_distance(&sim, &object, &poses, l) < 1e-3 {
@@ -1372,8 +1381,8 @@ fn a_lone_hinge_turn_keeps_the_link_off_the_object_until_its_time() {
         }
     }
     assert!(
-        timed >= 150 && hits >= 60,
-        "{timed} timed links, {hits} meeting the object"
+        timed >= 150 && hits >= 40 && cut >= 20,
+        "{timed} timed links, {hits} meeting the object, {cut} cut at half their limit"
     );
     assert!(
         near * 4 >= hits * 3,
