@@ -767,6 +767,9 @@ fn reciprocal(v: f64) -> f64 {
     if v == 0.0 { 0.0 } else { 1.0 / v }
 }
 
+/// Where an [`Extents`] keeps its hint axis, after the three world and three shape axes.
+const HINT: usize = 6;
+
 /// Separating-axis bounds of one convex shape: its extent along the world axes and its
 /// own frame's axes. The gap between two sets' extents along any unit axis is a lower
 /// bound on their distance, and the shape's own axes make it tight for its faces, where
@@ -832,8 +835,8 @@ impl<'a> Extents<'a> {
         ];
         let mut count = 6;
         if let Some(h) = hint.and_then(|h| h.try_normalize()) {
-            axes[6] = h;
-            count = 7;
+            axes[HINT] = h;
+            count = HINT + 1;
         }
         let mut out = Self {
             cuboid,
@@ -881,10 +884,10 @@ impl<'a> Extents<'a> {
     /// Makes the unit `u` the hint axis (replacing any), with the shape's extent along it.
     fn set_hint(&mut self, shape: &dyn SupportMap, pose: &Pose, u: Vector) {
         let (lo, hi) = self.project(shape, pose, u);
-        self.axes[6] = u;
-        self.lo[6] = lo;
-        self.hi[6] = hi;
-        self.count = 7;
+        self.axes[HINT] = u;
+        self.lo[HINT] = lo;
+        self.hi[HINT] = hi;
+        self.count = HINT + 1;
     }
 
     /// The interval `(min, max)` of `x . u` over the shape (`shape` at `pose`).
@@ -922,8 +925,12 @@ impl<'a> Extents<'a> {
 
     /// A lower bound on the distance to the triangles of a tree node (0 if none found),
     /// stopping once the bound reaches `enough`: the world axes against the node's
-    /// axis-aligned box, then the hint and the shape's own axes against the tighter of
-    /// the node's oriented box and cap (where it keeps one). Most nodes a search meets
+    /// axis-aligned box, then the hint against the tighter of the node's oriented box and
+    /// cap (where it keeps one), then the shape's own axes against the oriented box. The
+    /// cap (a square root and a few branches per axis) pays along the hint, which is near
+    /// the contact normal, but not along the shape's axes: without it there, wall time
+    /// per Barrett grasp -2% on the sphere, -1.2% mug, -1.1% hammer, -2.6% wine bottle
+    /// (without it along the hint, +16% on the sphere). Most nodes a search meets
     /// are not pruned and pay for every test, so a test stays only where it prunes more
     /// than it costs (measured on the grasp timing, instructions per grasp on the sphere,
     /// mug, hammer and wine bottle): the node's two in-plane box axes almost never
@@ -953,7 +960,9 @@ impl<'a> Extents<'a> {
             let o_reach = e[0].abs() * half[0] + e[1].abs() * half[1] + e[2].abs() * half[2];
             let mut n_lo = o_mid - o_reach;
             let mut n_hi = o_mid + o_reach;
-            if let Some((c_lo, c_hi)) = node.cap.map(|c| c.project(u, e[0])) {
+            if k == HINT
+                && let Some((c_lo, c_hi)) = node.cap.map(|c| c.project(u, e[0]))
+            {
                 n_lo = above(n_lo, c_lo);
                 n_hi = below(n_hi, c_hi);
             }
