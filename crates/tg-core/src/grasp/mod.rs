@@ -1017,6 +1017,10 @@ struct Pair {
     /// For a link pair, whether its slab bound ([`CloseState::slab_time`]) is still
     /// worth its cost: it is dropped once it gives no longer step than the distance.
     slab: bool,
+    /// For a link pair not evaluated yet: its distance and witness shapes in the open
+    /// hand (time 0), found when the pairs were set up; its first evaluation, at time 0
+    /// with the same poses, takes them instead of querying again.
+    opening: Option<(f64, usize, usize)>,
 }
 
 impl Pair {
@@ -1041,6 +1045,7 @@ impl Pair {
             swept: false,
             sweep: true,
             slab: true,
+            opening: None,
         }
     }
 }
@@ -1654,13 +1659,17 @@ impl<'a> CloseState<'a> {
                 continue;
             }
             // GraspIt! disables pairs already touching when the hand is placed.
-            if self.distance(&pair, &poses, f64::INFINITY)?.d <= tau {
+            let open = self.distance(&pair, &poses, f64::INFINITY)?;
+            if open.d <= tau {
                 continue;
             }
             if self.kept_apart(a, b, &poses, tau) {
                 continue;
             }
-            pairs.push(pair);
+            pairs.push(Pair {
+                opening: Some((open.d, open.shape_a, open.shape_b)),
+                ..pair
+            });
         }
         self.dues = pairs.iter().map(Pair::due_if_active).collect();
         self.pairs = pairs;
@@ -2023,7 +2032,27 @@ impl<'a> CloseState<'a> {
                 closest,
                 tri,
                 simplex,
-            } = self.distance(&p, poses, cap)?;
+            } = match p.opening.take() {
+                // What the query gives at time 0: the least over the shape pairs if under
+                // the cap, else the cap (the same poses, so the same bits).
+                Some((d, shape_a, shape_b)) if s == 0.0 && d < cap => PairDistance {
+                    d,
+                    shape_a,
+                    shape_b,
+                    closest: None,
+                    tri: None,
+                    simplex: None,
+                },
+                Some(_) if s == 0.0 => PairDistance {
+                    d: cap,
+                    shape_a: 0,
+                    shape_b: 0,
+                    closest: None,
+                    tri: None,
+                    simplex: None,
+                },
+                _ => self.distance(&p, poses, cap)?,
+            };
             let hint = closest
                 .and_then(|(o, l)| (l - o).try_normalize(1e-12))
                 .or(p.hint);
