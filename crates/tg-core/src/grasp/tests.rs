@@ -2157,3 +2157,71 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The approach orders its casts by `cast_lower_bound`, and skips a shape whose bound
+    /// reaches the earliest hit: the bound must never exceed the exact cast, for every
+    /// Barrett link shape (boxes, hulls, the palm's cylinder) at any pose and direction.
+    #[test]
+    fn the_cast_lower_bound_never_passes_the_cast(
+        pos in prop::array::uniform3(-0.15f64..0.15),
+        rot in prop::array::uniform3(-PI..PI),
+        dir in prop::array::uniform3(-1.0f64..1.0),
+        which in 0usize..3,
+    ) {
+        let Some(dir) = Vector3::new(dir[0], dir[1], dir[2]).try_normalize(1e-6) else {
+            return Ok(());
+        };
+        let mesh = match which {
+            0 => uv_sphere([0.0; 3], 0.04, 40, 21),
+            1 => cuboid(mm([-30.0, -20.0, -45.0]), mm([30.0, 20.0, 45.0])),
+            _ => z_cylinder(0.0, 0.0, 0.03, -0.06, 0.06, 32),
+        };
+        let object = GraspObject::new(&mesh).unwrap();
+        let sim = barrett();
+        let link = Isometry3::from_parts(
+            Vector3::new(pos[0], pos[1], pos[2]).into(),
+            UnitQuaternion::from_euler_angles(rot[0], rot[1], rot[2]),
+        );
+        let gap = 0.25 * TAU;
+        for s in sim.shapes.iter().flatten() {
+            let bound = parry::cast_lower_bound(&link, s, &dir, &object.shape, gap);
+            let hit = parry::cast_linear(&link, s, &dir, &object.shape, 1.0, gap).unwrap();
+            // The cast stops within its tolerance of the target gap, a little early.
+            if let Some(t) = hit {
+                prop_assert!(bound <= t + 1e-6, "bound {bound} past the hit {t}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_cast_lower_bound_is_tight_head_on() {
+    // Each Barrett shape, centred on the x axis and moving along it onto a 40 mm ball,
+    // meets the ball where its bounding box meets the ball's box, up to the shape's own
+    // rounding off its box (the bound is no use if it is far below the hit).
+    let sim = barrett();
+    let object = GraspObject::new(&uv_sphere([0.0; 3], 0.04, 100, 51)).unwrap();
+    let gap = 0.25 * TAU;
+    let dir = Vector3::x();
+    let mut tight = 0;
+    for s in sim.shapes.iter().flatten() {
+        let centre = s.centre;
+        let link = Isometry3::translation(-0.2 - centre.x, -centre.y, -centre.z);
+        let bound = parry::cast_lower_bound(&link, s, &dir, &object.shape, gap);
+        let hit = parry::cast_linear(&link, s, &dir, &object.shape, 1.0, gap)
+            .unwrap()
+            .expect("head on, every shape meets the ball");
+        assert!(bound <= hit + 1e-6, "bound {bound} past the hit {hit}");
+        assert!(bound > 0.0, "bound {bound}");
+        if hit - bound < 1e-3 {
+            tight += 1;
+        }
+    }
+    assert!(
+        tight * 2 >= sim.shapes.iter().flatten().count(),
+        "{tight} tight"
+    );
+}
