@@ -227,6 +227,8 @@ mod patch;
 mod tests;
 mod tree;
 
+use std::cell::Cell;
+
 use nalgebra::{Isometry3, Point3, Translation3, Unit, Vector3};
 
 pub use friction::FrictionTable;
@@ -989,6 +991,27 @@ const FAR_LINK_GAP: f64 = 3e-3;
 /// query of this length would give. Nearer, the distance steps are the better ones.
 const SWEEP_MIN_STEP: f64 = 3e-3;
 
+/// The speed bound and time to travel `step` under a bound `now + growth * dt` on the
+/// speed over the step, or the lever-arm bound `lever` where that is no tighter.
+fn step_within(now: f64, growth: f64, lever: f64, step: f64) -> (f64, f64) {
+    let fallback = (lever, step / lever);
+    if now <= 0.0 || now >= lever {
+        return fallback;
+    }
+    // The travel within dt is at most (now + growth dt) dt; solve for dt = step.
+    let dt = if growth > 0.0 {
+        2.0 * step / (now + (now * now + 4.0 * growth * step).sqrt())
+    } else {
+        step / now
+    };
+    let speed = now + growth * dt;
+    if speed >= lever {
+        fallback
+    } else {
+        (speed, dt)
+    }
+}
+
 /// A (link, object) or (link, link) pair tracked by conservative advancement.
 #[derive(Debug, Clone, Copy)]
 struct Pair {
@@ -1083,6 +1106,11 @@ struct CloseState<'a> {
     /// Per link, [`Self::lever_speed`] as of the last joint frozen: rates change only
     /// when one is (a DoF stops only once its joints are all held).
     speeds: Vec<f64>,
+    /// Per link, its latest configuration speed bound from [`Self::link_motion`] as
+    /// (time, `now`, `growth`): it holds from that time on, whatever stops (a stop only
+    /// lowers the rates it sums), so far link pairs take it without its pass over the
+    /// corners.
+    motions: Vec<Cell<Option<(f64, f64, f64)>>>,
     pairs: Vec<Pair>,
     /// Per pair, its due time while active, else infinity: the event loop's scan for the
     /// next pair reads these instead of striding over the pairs.
@@ -1161,6 +1189,7 @@ impl<'a> CloseState<'a> {
             stop,
             frozen: vec![None; joints.len()],
             speeds: Vec::new(),
+            motions: vec![Cell::new(None); hand.links().len()],
             pairs: Vec::new(),
             dues: Vec::new(),
             planes: Vec::new(),
@@ -1336,32 +1365,47 @@ impl<'a> CloseState<'a> {
         ((now + sliding) * (1.0 + 1e-9), growth * (1.0 + 1e-9))
     }
 
-    /// The speed bound and the time to travel `step` for pair `p` evaluated at `poses`:
-    /// the configuration's bound of [`Self::link_motion`] where it is the tighter, else
-    /// the lever-arm bound `lever`.
-    fn pair_step(&self, p: &Pair, poses: &[Isometry3<f64>], lever: f64, step: f64) -> (f64, f64) {
-        let (mut now, mut growth) = self.link_motion(p.a, poses);
-        if let Some(b) = p.b {
-            let (n, g) = self.link_motion(b, poses);
+    /// The speed bound and the time to travel `step` for pair `p` evaluated at `poses`
+    /// (time `s`): the configuration's bound of [`Self::link_motion`] where it is the
+    /// tighter, else the lever-arm bound `lever`.
+    fn pair_step(
+        &self,
+        p: &Pair,
+        poses: &[Isometry3<f64>],
+        s: f64,
+        lever: f64,
+        step: f64,
+    ) -> (f64, f64) {
+        let (mut now, mut growth) = (0.0, 0.0);
+        for l in std::iter::once(p.a).chain(p.b) {
+            let (n, g) = self.link_motion(l, poses);
+            if let Some(slot) = self.motions.get(l) {
+                slot.set(Some((s, n, g)));
+            }
             now += n;
             growth += g;
         }
-        let fallback = (lever, step / lever);
-        if now <= 0.0 || now >= lever {
-            return fallback;
+        step_within(now, growth, lever, step)
+    }
+
+    /// [`Self::pair_step`] for a far link pair at time `s` from its links' latest
+    /// configuration bounds (grown to `s`), or the lever-arm bound where a moving link
+    /// has none yet.
+    fn far_step(&self, p: &Pair, s: f64, lever: f64, step: f64) -> (f64, f64) {
+        let (mut now, mut growth) = (0.0, 0.0);
+        for l in std::iter::once(p.a).chain(p.b) {
+            if self.link_speed(l) == 0.0 {
+                continue;
+            }
+            match self.motions.get(l).and_then(Cell::get) {
+                Some((at, n, g)) => {
+                    now += n + g * (s - at).max(0.0);
+                    growth += g;
+                }
+                None => return (lever, step / lever),
+            }
         }
-        // The travel within dt is at most (now + growth dt) dt; solve for dt = step.
-        let dt = if growth > 0.0 {
-            2.0 * step / (now + (now * now + 4.0 * growth * step).sqrt())
-        } else {
-            step / now
-        };
-        let speed = now + growth * dt;
-        if speed >= lever {
-            fallback
-        } else {
-            (speed, dt)
-        }
+        step_within(now, growth, lever, step)
     }
 
     fn pair_speed(&self, p: &Pair) -> f64 {
@@ -2067,10 +2111,11 @@ impl<'a> CloseState<'a> {
                 Some(step) if speed > 0.0 => {
                     let (speed, mut dt) = if p.b.is_some() && d > FAR_LINK_GAP {
                         // Link pairs are cheap to query and mostly far apart: the
-                        // configuration's bound would cost more than its longer step saves.
-                        (speed, step / speed)
+                        // configuration's bound would cost more than its longer step
+                        // saves, but its links' latest ones cost nothing.
+                        self.far_step(&p, s, speed, step)
                     } else {
-                        self.pair_step(&p, poses, speed, step)
+                        self.pair_step(&p, poses, s, speed, step)
                     };
                     let mut slab = p.slab;
                     if let (Some(b), true) = (p.b, slab) {
