@@ -1399,6 +1399,8 @@ impl<'a> CloseState<'a> {
             }
             match self.motions.get(l).and_then(Cell::get) {
                 Some((at, n, g)) => {
+                    // Events run in time order, so the bound was taken at or before `s`.
+                    debug_assert!(s >= at, "link {l}: bound of {at} used at {s}");
                     now += n + g * (s - at).max(0.0);
                     growth += g;
                 }
@@ -1978,8 +1980,9 @@ impl<'a> CloseState<'a> {
         // No finite due time: the first active pair (due at infinity), if any.
         self.pairs
             .iter()
-            .position(|p| p.active)
-            .and_then(|k| self.pairs.get(k).map(|p| (p.due, k)))
+            .enumerate()
+            .find(|(_, p)| p.active)
+            .map(|(k, p)| (p.due, k))
     }
 
     /// Runs conservative advancement until nothing moves.

@@ -2179,7 +2179,7 @@ proptest! {
             1 => cuboid(mm([-30.0, -20.0, -45.0]), mm([30.0, 20.0, 45.0])),
             _ => z_cylinder(0.0, 0.0, 0.03, -0.06, 0.06, 32),
         };
-        let object = GraspObject::new(&mesh).unwrap();
+        let object = GraspObject::new(&mesh).map_err(|e| TestCaseError::fail(e.to_string()))?;
         let sim = barrett();
         let link = Isometry3::from_parts(
             Vector3::new(pos[0], pos[1], pos[2]).into(),
@@ -2188,7 +2188,8 @@ proptest! {
         let gap = 0.25 * TAU;
         for s in sim.shapes.iter().flatten() {
             let bound = parry::cast_lower_bound(&link, s, &dir, &object.shape, gap);
-            let hit = parry::cast_linear(&link, s, &dir, &object.shape, 1.0, gap).unwrap();
+            let hit = parry::cast_linear(&link, s, &dir, &object.shape, 1.0, gap)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
             // The cast stops within its tolerance of the target gap, a little early.
             if let Some(t) = hit {
                 prop_assert!(bound <= t + 1e-6, "bound {bound} past the hit {t}");
@@ -2198,12 +2199,12 @@ proptest! {
 }
 
 #[test]
-fn the_cast_lower_bound_is_tight_head_on() {
+fn the_cast_lower_bound_is_tight_head_on() -> Result<(), GraspError> {
     // Each Barrett shape, centred on the x axis and moving along it onto a 40 mm ball,
     // meets the ball where its bounding box meets the ball's box, up to the shape's own
     // rounding off its box (the bound is no use if it is far below the hit).
     let sim = barrett();
-    let object = GraspObject::new(&uv_sphere([0.0; 3], 0.04, 100, 51)).unwrap();
+    let object = GraspObject::new(&uv_sphere([0.0; 3], 0.04, 100, 51))?;
     let gap = 0.25 * TAU;
     let dir = Vector3::x();
     let mut tight = 0;
@@ -2211,9 +2212,9 @@ fn the_cast_lower_bound_is_tight_head_on() {
         let centre = s.centre;
         let link = Isometry3::translation(-0.2 - centre.x, -centre.y, -centre.z);
         let bound = parry::cast_lower_bound(&link, s, &dir, &object.shape, gap);
-        let hit = parry::cast_linear(&link, s, &dir, &object.shape, 1.0, gap)
-            .unwrap()
-            .expect("head on, every shape meets the ball");
+        let Some(hit) = parry::cast_linear(&link, s, &dir, &object.shape, 1.0, gap)? else {
+            panic!("head on, every shape meets the ball");
+        };
         assert!(bound <= hit + 1e-6, "bound {bound} past the hit {hit}");
         assert!(bound > 0.0, "bound {bound}");
         if hit - bound < 1e-3 {
@@ -2224,4 +2225,5 @@ fn the_cast_lower_bound_is_tight_head_on() {
         tight * 2 >= sim.shapes.iter().flatten().count(),
         "{tight} tight"
     );
+    Ok(())
 }
