@@ -840,37 +840,40 @@ impl GraspSim {
     ) -> Result<Vec<Contact>, GraspError> {
         let tau = self.config.contact_threshold;
         let r = self.config.merge_radius;
-        let mut contacts = Vec::new();
+        let mut contacts: Vec<Contact> = Vec::new();
         let mut raw: Vec<RawContact> = Vec::new();
+        let mut order: Vec<(f64, usize)> = Vec::new();
         for (l, (shapes, pose)) in self.shapes.iter().zip(poses).enumerate() {
             raw.clear();
             let hint = hints.get(l).copied().flatten();
             for s in shapes {
                 parry::manifold_contacts(pose, s, object, tau, hint.as_ref(), &mut raw)?;
             }
-            // Closest first (stable, so ties keep parry's order): each point then survives
-            // only if no closer one lies within the radius on both bodies.
-            raw.sort_by(|a, b| a.separation.total_cmp(&b.separation));
-            let mut kept: Vec<RawContact> = Vec::with_capacity(raw.len());
-            for c in &raw {
-                let twin = kept.iter().any(|e| {
-                    (e.object_point - c.object_point).norm() < r
+            // Closest first (ties in parry's order): each point then survives only if no
+            // closer one lies within the radius on both bodies. The keys are sorted, not
+            // the points, which are many times larger.
+            order.clear();
+            order.extend(raw.iter().enumerate().map(|(i, c)| (c.separation, i)));
+            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let mu = mu.get(l).copied().unwrap_or(0.0);
+            let first = contacts.len();
+            for c in order.iter().filter_map(|&(_, i)| raw.get(i)) {
+                let twin = contacts.get(first..).unwrap_or(&[]).iter().any(|e| {
+                    (e.point - c.object_point).norm() < r
                         && (e.hand_point - c.hand_point).norm() < r
                 });
                 if !twin {
-                    kept.push(*c);
+                    contacts.push(Contact {
+                        point: c.object_point,
+                        hand_point: c.hand_point,
+                        normal: Unit::new_unchecked(c.normal),
+                        link: l,
+                        triangle: c.triangle,
+                        separation: c.separation,
+                        mu,
+                    });
                 }
             }
-            let mu = mu.get(l).copied().unwrap_or(0.0);
-            contacts.extend(kept.into_iter().map(|c| Contact {
-                point: c.object_point,
-                hand_point: c.hand_point,
-                normal: Unit::new_unchecked(c.normal),
-                link: l,
-                triangle: c.triangle,
-                separation: c.separation,
-                mu,
-            }));
         }
         Ok(contacts)
     }

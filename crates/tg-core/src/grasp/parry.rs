@@ -1562,11 +1562,22 @@ pub(super) fn manifold_contacts(
     let cuboid = s.shape.as_cuboid();
     let vertices = posed.polytope();
     let faces = s.faces_at(link);
-    // Room for a touching link's usual candidates, so the pushes rarely reallocate.
-    let mut near: Vec<u32> = Vec::with_capacity(256);
+    // The triangles the bounds cannot rule out (these tests depend on nothing else, so
+    // they run as the tree yields them); room for a touching link's usual candidates.
+    let n = mesh.num_triangles() as u32;
+    let mut near: Vec<u32> = Vec::with_capacity(64);
     object.tree.for_each_near(
         |node| extents.gap_to_node(node, prediction) < prediction,
-        |id| near.push(id),
+        |id| {
+            if id < n {
+                let t = mesh.triangle(id);
+                if extents.gap_to_triangle(&t, object.plane(id), prediction) < prediction
+                    && !beyond_a_face(&faces, &t, prediction)
+                {
+                    near.push(id);
+                }
+            }
+        },
     );
     // In triangle order, so the caller's stable sort breaks ties the same whatever the tree.
     near.sort_unstable();
@@ -1574,16 +1585,7 @@ pub(super) fn manifold_contacts(
     // neighbouring triangles of a patch is usually the same.
     let mut start = None;
     for id in near {
-        if id >= mesh.num_triangles() as u32 {
-            continue;
-        }
         let t = mesh.triangle(id);
-        if extents.gap_to_triangle(&t, object.plane(id), prediction) >= prediction {
-            continue;
-        }
-        if beyond_a_face(&faces, &t, prediction) {
-            continue;
-        }
         if let Some(cuboid) = cuboid {
             cuboid_triangle_contacts(&pose, cuboid, &t, prediction, |normal, x, y, gap| {
                 out.push(RawContact {
