@@ -1584,6 +1584,7 @@ pub(super) fn manifold_contacts(
     // Each hull GJK starts from the last one's simplex: the link's closest feature to
     // neighbouring triangles of a patch is usually the same.
     let mut start = None;
+    let mut reused: ContactManifold<(), ()> = ContactManifold::with_data(0, 0, ());
     for id in near {
         let t = mesh.triangle(id);
         if let Some(cuboid) = cuboid {
@@ -1598,28 +1599,31 @@ pub(super) fn manifold_contacts(
             });
             continue;
         }
-        // A fresh manifold each time: reusing one would make results history-dependent.
-        let mut manifold: ContactManifold<(), ()> = ContactManifold::with_data(0, id, ());
+        // Our hull routine fills a cleared manifold from scratch each time (its buffer kept:
+        // one allocation per link, not per triangle); parry's routine gets a fresh one,
+        // since it reads what a manifold holds and would make results history-dependent.
+        let mut fresh: ContactManifold<(), ()>;
         let done = match (vertices, hull) {
             (Some(v), Some(h)) => {
                 let seed = hint.map(to_vec);
-                hull_triangle_manifold(&pose, h, v, &t, seed, &mut start, prediction, &mut manifold)
+                reused.points.clear();
+                reused.local_n1 = Vector::ZERO;
+                reused.local_n2 = Vector::ZERO;
+                hull_triangle_manifold(&pose, h, v, &t, seed, &mut start, prediction, &mut reused)
             }
             _ => false,
         };
-        if !done {
+        let manifold = if done {
+            &mut reused
+        } else {
+            fresh = ContactManifold::with_data(0, id, ());
             DefaultQueryDispatcher
                 .contact_manifold_convex_convex(
-                    &pos12,
-                    shape,
-                    &t,
-                    None,
-                    None,
-                    prediction,
-                    &mut manifold,
+                    &pos12, shape, &t, None, None, prediction, &mut fresh,
                 )
                 .map_err(|_| unsupported("contact manifolds"))?;
-        }
+            &mut fresh
+        };
         let normal = shape_pose.rotation * to_vector(manifold.local_n1);
         let Some(normal) = normal.try_normalize(1e-12) else {
             continue;
