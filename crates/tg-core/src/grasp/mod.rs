@@ -1486,7 +1486,7 @@ impl<'a> CloseState<'a> {
         let tf = match kin.tf.get(j).copied().flatten() {
             Some((v, t)) if v.to_bits() == value.to_bits() => t,
             _ => {
-                let t = joint.transform(value);
+                let t = self.sim.hand.joint_transform(j, value);
                 if let Some(slot) = kin.tf.get_mut(j) {
                     *slot = Some((value, t));
                 }

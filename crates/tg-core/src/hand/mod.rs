@@ -27,7 +27,7 @@
 pub mod description;
 pub mod urdf;
 
-use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::mesh::ParseError;
 
@@ -268,6 +268,74 @@ impl Joint {
     }
 }
 
+/// A joint's transform `origin * motion(value) * post` precomposed when the hand is
+/// built, so that each evaluation is a few products instead of two isometry products and
+/// a quaternion from an axis and angle: for a turn by `v` about the unit axis `a` the
+/// rotation is `cos(v/2) A + sin(v/2) B` with `A = q_o q_p`, `B = q_o (0, a) q_p`, and the
+/// translation is `u + cos(v) c + sin(v) d` by Rodrigues' formula applied to the post
+/// translation; a slide by `v` moves the translation along `R_o a`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Motion {
+    Turn {
+        a: Quaternion<f64>,
+        b: Quaternion<f64>,
+        u: Vector3<f64>,
+        c: Vector3<f64>,
+        d: Vector3<f64>,
+    },
+    Slide {
+        rotation: UnitQuaternion<f64>,
+        u: Vector3<f64>,
+        c: Vector3<f64>,
+    },
+    Fixed(Isometry3<f64>),
+}
+
+impl Motion {
+    /// The precomposed form of `joint`'s transform.
+    fn of(joint: &Joint) -> Self {
+        let (qo, to) = (joint.origin.rotation, joint.origin.translation.vector);
+        let (qp, tp) = (joint.post.rotation, joint.post.translation.vector);
+        let axis = joint.axis.into_inner();
+        match joint.kind {
+            JointKind::Revolute => {
+                let along = axis * axis.dot(&tp);
+                Self::Turn {
+                    a: (qo * qp).into_inner(),
+                    b: qo.into_inner() * Quaternion::from_imag(axis) * qp.into_inner(),
+                    u: to + qo * along,
+                    c: qo * (tp - along),
+                    d: qo * axis.cross(&tp),
+                }
+            }
+            JointKind::Prismatic => Self::Slide {
+                rotation: qo * qp,
+                u: to + qo * tp,
+                c: qo * axis,
+            },
+            JointKind::Fixed => Self::Fixed(joint.origin * joint.post),
+        }
+    }
+
+    /// The transform at joint value `value` (not clamped).
+    fn at(&self, value: f64) -> Isometry3<f64> {
+        match *self {
+            Self::Turn { a, b, u, c, d } => {
+                let (sh, ch) = (0.5 * value).sin_cos();
+                let (cos, sin) = (ch * ch - sh * sh, 2.0 * sh * ch);
+                Isometry3::from_parts(
+                    Translation3::from(u + c * cos + d * sin),
+                    UnitQuaternion::new_unchecked(a * ch + b * sh),
+                )
+            }
+            Self::Slide { rotation, u, c } => {
+                Isometry3::from_parts(Translation3::from(u + c * value), rotation)
+            }
+            Self::Fixed(iso) => iso,
+        }
+    }
+}
+
 /// Which way a DoF closes the hand, for the grasp policy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Closing {
@@ -352,6 +420,9 @@ pub struct Hand {
     approach: Approach,
     /// Sorted pairs (low, high) of link indices whose collisions are ignored.
     excluded: Vec<(usize, usize)>,
+    /// Per joint, its transform precomposed (derived from `joints`, which nothing can
+    /// change once the hand is built).
+    motions: Vec<Motion>,
 }
 
 impl Hand {
@@ -407,6 +478,16 @@ impl Hand {
     /// All joints, parents before children.
     pub fn joints(&self) -> &[Joint] {
         &self.joints
+    }
+
+    /// Joint `j`'s transform at `value` (not clamped), as [`Joint::transform`] up to
+    /// round-off, from its precomposed form: what the forward kinematics use.
+    pub fn joint_transform(&self, j: usize, value: f64) -> Isometry3<f64> {
+        match (self.motions.get(j), self.joints.get(j)) {
+            (Some(m), _) => m.at(value),
+            (None, Some(joint)) => joint.transform(value),
+            (None, None) => Isometry3::identity(),
+        }
     }
 
     /// All DoFs, in description order.
@@ -481,7 +562,7 @@ impl Hand {
             self.joints.iter().map(|j| j.name.as_str()),
         )?;
         let mut poses = vec![Isometry3::identity(); self.links.len()];
-        for (joint, &value) in self.joints.iter().zip(joint_values) {
+        for (j, (joint, &value)) in self.joints.iter().zip(joint_values).enumerate() {
             // Topological order guarantees the parent's pose is final here.
             let parent = poses
                 .get(joint.parent)
@@ -492,7 +573,7 @@ impl Hand {
                 _ => joint.clamp(value),
             };
             if let Some(child) = poses.get_mut(joint.child) {
-                *child = parent * joint.transform(value);
+                *child = parent * self.joint_transform(j, value);
             }
         }
         Ok(poses
@@ -990,6 +1071,7 @@ pub(crate) fn assemble(spec: HandSpec) -> Result<Hand, HandError> {
     excluded.sort_unstable();
     excluded.dedup();
 
+    let motions = joints.iter().map(Motion::of).collect();
     Ok(Hand {
         name,
         links,
@@ -997,6 +1079,7 @@ pub(crate) fn assemble(spec: HandSpec) -> Result<Hand, HandError> {
         dofs,
         approach,
         excluded,
+        motions,
     })
 }
 
@@ -1427,6 +1510,22 @@ mod tests {
             }
             prop_assert_eq!(hand.forward(&d).unwrap(), hand.forward(&clamped).unwrap());
             prop_assert_eq!(hand.forward(&d).unwrap(), hand.forward_joints(&joints).unwrap());
+        }
+
+        #[test]
+        fn precomposed_joint_transforms_match_the_joints(t in -1.0..1.0f64) {
+            // Every joint of both built-in hands (revolute with DH post rows, prismatic,
+            // fixed), across and beyond its range.
+            for hand in [barrett(), Hand::parallel_jaw().unwrap()] {
+                for (j, joint) in hand.joints().iter().enumerate() {
+                    let v = joint.lower + (joint.upper - joint.lower) * (0.5 + t);
+                    let (fast, slow) = (hand.joint_transform(j, v), joint.transform(v));
+                    let moved = (fast.translation.vector - slow.translation.vector).norm();
+                    prop_assert!(moved < 1e-15, "{}: {moved} m at {v}", joint.name);
+                    let turned = fast.rotation.angle_to(&slow.rotation);
+                    prop_assert!(turned < 1e-14, "{}: {turned} rad at {v}", joint.name);
+                }
+            }
         }
 
         #[test]
