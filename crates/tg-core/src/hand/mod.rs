@@ -1516,7 +1516,8 @@ mod tests {
         fn precomposed_joint_transforms_match_the_joints(t in -1.0..1.0f64) {
             // Every joint of both built-in hands (revolute with DH post rows, prismatic,
             // fixed), across and beyond its range.
-            for hand in [barrett(), Hand::parallel_jaw().unwrap()] {
+            let jaw = Hand::parallel_jaw().map_err(|e| TestCaseError::fail(e.to_string()))?;
+            for hand in [barrett(), jaw] {
                 for (j, joint) in hand.joints().iter().enumerate() {
                     let v = joint.lower + (joint.upper - joint.lower) * (0.5 + t);
                     let (fast, slow) = (hand.joint_transform(j, v), joint.transform(v));
