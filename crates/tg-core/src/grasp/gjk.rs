@@ -204,6 +204,29 @@ pub(super) struct Simplex {
     from: [(usize, usize); 3],
 }
 
+impl Simplex {
+    /// This simplex for a `b` whose points moved from `old` to `new` (e.g. the next
+    /// triangle of a patch): each vertex takes the point of `new` nearest its old one,
+    /// which for a neighbouring triangle is the shared corner or the one beside it.
+    pub(super) fn moved(&self, old: &[Vector], new: &[Vector]) -> Self {
+        let mut s = *self;
+        for (_, ib) in s.from.iter_mut().take(s.n) {
+            let Some(&p) = old.get(*ib) else {
+                continue;
+            };
+            let mut best = (f64::INFINITY, *ib);
+            for (k, q) in new.iter().enumerate() {
+                let d = (*q - p).length_squared();
+                if d < best.0 {
+                    best = (d, k);
+                }
+            }
+            *ib = best.1;
+        }
+        s
+    }
+}
+
 /// The closest points of the convex hulls of `a` and `b`, or `Beyond` once they are
 /// proved at least `max_dist` apart (a lower bound), or `Overlap`, with the final simplex
 /// when the closest points are found. The search starts from `start` (a simplex of an

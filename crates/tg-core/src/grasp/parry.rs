@@ -691,7 +691,10 @@ fn axis_unit(i: usize) -> Vector {
 /// same up to round-off, except that where a face lies parallel to the triangle GJK may
 /// pick another of the face's closest pairs), or from `start` where it holds a simplex
 /// (the last call's, on a neighbouring triangle of the patch: 0.6-1.8% fewer instructions
-/// per grasp on the mug and sphere), which it then holds this call's. Returns false,
+/// per grasp on the mug and sphere), its triangle corners moved to this triangle's
+/// nearest (they index the triangle, so unmoved they would name arbitrary corners here:
+/// moved, 1.2% fewer instructions on the sphere), which it then holds this call's, with
+/// this triangle's corners. Returns false,
 /// leaving `manifold` untouched, where the shapes touch or overlap: parry's routine (with
 /// its penetration depth) takes those.
 #[allow(clippy::too_many_arguments)]
@@ -701,13 +704,15 @@ pub(super) fn hull_triangle_manifold(
     vertices: &[Vector],
     t: &Triangle,
     seed: Option<Vector>,
-    start: &mut Option<gjk::Simplex>,
+    start: &mut Option<(gjk::Simplex, [Vector; 3])>,
     prediction: f64,
     manifold: &mut ContactManifold<(), ()>,
 ) -> bool {
-    let (found, last) = gjk::closest(vertices, &[t.a, t.b, t.c], seed, *start, prediction);
-    if last.is_some() {
-        *start = last;
+    let corners = [t.a, t.b, t.c];
+    let warm = start.map(|(s, old)| s.moved(&old, &corners));
+    let (found, last) = gjk::closest(vertices, &corners, seed, warm, prediction);
+    if let Some(last) = last {
+        *start = Some((last, corners));
     }
     let (pa, pb) = match found {
         gjk::Gjk::Beyond(_) => return true,
