@@ -521,6 +521,31 @@ mod tests {
         }
     }
 
+    /// A simplex moved to the next triangle of a patch names the same points where the
+    /// triangles share corners (whatever their order there) and the nearest elsewhere.
+    #[test]
+    fn a_moved_simplex_keeps_the_shared_corners() {
+        let old = [
+            v3([0.0, 0.0, 0.0]),
+            v3([1.0, 0.0, 0.0]),
+            v3([0.0, 1.0, 0.0]),
+        ];
+        let new = [
+            v3([1.0, 1.0, 0.1]),
+            v3([0.0, 1.0, 0.0]),
+            v3([1.0, 0.0, 0.0]),
+        ];
+        let s = Simplex {
+            n: 3,
+            from: [(4, 0), (5, 1), (6, 2)],
+        };
+        let m = s.moved(&old, &new);
+        assert_eq!(m.n, 3);
+        // Corner 0 of the old one is nearest new corner 1 (distance 1) and 2 (equal):
+        // the first of equals.
+        assert_eq!(m.from, [(4, 1), (5, 2), (6, 1)]);
+    }
+
     /// A face lying parallel to the triangle, the case a closing finger ends in, at gaps
     /// from a micrometre to a centimetre, with the triangle tilted by up to a milliradian.
     #[test]
