@@ -1117,6 +1117,73 @@ mod tests {
         Hand::barrett_bh8_280().unwrap()
     }
 
+    /// A slide, a turn and a weld, each with a tilted origin and the first two with
+    /// oblique axes: every kind of precomposed joint transform away from the axes.
+    const TILTED_HAND: &str = r#"
+name = "tilted"
+units = { length = "mm", angle = "deg" }
+[[dof]]
+name = "slide"
+closing = "increase"
+[[dof]]
+name = "close"
+closing = "increase"
+[[link]]
+name = "palm"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [-20, -20, -10]
+max = [20, 20, 0]
+[[link]]
+name = "carriage"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [-5, -5, 0]
+max = [5, 5, 10]
+[[link]]
+name = "finger"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [0, -5, 0]
+max = [40, 5, 10]
+[[link]]
+name = "tip"
+material = "metal"
+[[link.shape]]
+type = "box"
+min = [0, -5, 0]
+max = [20, 5, 10]
+[[joint]]
+name = "rail"
+type = "prismatic"
+parent = "palm"
+child = "carriage"
+origin = { xyz = [3, -7, 11], rpy = [10, 20, 30] }
+axis = [1, 1, 0.5]
+lower = -10
+upper = 30
+dof = "slide"
+[[joint]]
+name = "hinge"
+type = "revolute"
+parent = "carriage"
+child = "finger"
+origin = { xyz = [5, 2, 3], rpy = [0, -40, 15] }
+axis = [0.3, 1, 0.2]
+lower = -45
+upper = 120
+dof = "close"
+[[joint]]
+name = "weld"
+type = "fixed"
+parent = "finger"
+child = "tip"
+origin = { xyz = [40, 0, 0], rpy = [0, 30, 0] }
+"#;
+
     fn pose_of(hand: &Hand, poses: &[LinkPose], link: &str) -> Isometry3<f64> {
         poses[hand.link_index(link).unwrap()].pose
     }
@@ -1514,10 +1581,13 @@ mod tests {
 
         #[test]
         fn precomposed_joint_transforms_match_the_joints(t in -1.0..1.0f64) {
-            // Every joint of both built-in hands (revolute with DH post rows, prismatic,
-            // fixed), across and beyond its range.
+            // Every joint of both built-in hands (revolute with DH post rows, prismatic)
+            // and of a hand with tilted origins and axes and a fixed joint, across and
+            // beyond its range.
             let jaw = Hand::parallel_jaw().map_err(|e| TestCaseError::fail(e.to_string()))?;
-            for hand in [barrett(), jaw] {
+            let tilted = Hand::from_toml_str(TILTED_HAND)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            for hand in [barrett(), jaw, tilted] {
                 for (j, joint) in hand.joints().iter().enumerate() {
                     let v = joint.lower + (joint.upper - joint.lower) * (0.5 + t);
                     let (fast, slow) = (hand.joint_transform(j, v), joint.transform(v));
